@@ -1,11 +1,18 @@
 """Benchmark: decoding and kernel counting of EVT 3.0, ours against the evt3 package and numpy.
 
-The stream: the real EVT 3.0 sample (../shared/data, Gen4.1 sensor, 219,596 events in 8.8 ms)
-decoded and tiled in time to REPEAT copies (its spatial structure kept), re-encoded by our
-EVT 3.0 writer. Rows, side by side:
+Two streams made from the real EVT 3.0 sample (../shared/data, Gen4.1 sensor, 219,596 events
+in 8.8 ms), tiled in time to REPEAT copies:
+
+* "camera words": the recording's own words (the sensor's encoding, vector events and all),
+  each copy's EVT_TIME_HIGH moved on by whole 4096 us periods;
+* "writer words": the events decoded and re-encoded by our EVT 3.0 writer (no vectors).
+
+Rows, side by side (best of ROUNDS, the routes interleaved round by round, because this
+machine's speed drifts by up to 2x over seconds):
 
 * evt3 package: decode only (the reference decoder);
-* ours, fused: decode + two-kernel window counting in one compiled pass (no event arrays);
+* ours, fused: decode + two-kernel window counting in one compiled pass (no event arrays),
+  on two threads (the default where there are two cores) and on one;
 * ours, decode to arrays, then compiled counting;
 * counting from decoded arrays: our compiled counter against numpy mask + bincount;
 * peak resident memory of the fused pass on files of two lengths (must stay flat).
@@ -52,13 +59,39 @@ def make_stream(path: Path, repeat: int) -> int:
     return len(ev)
 
 
-def best(fn, repeat=3):
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+ROUNDS = 5
+
+
+def camera_stream(path: Path, repeat: int) -> int:
+    """The sample's own EVT 3.0 words, tiled: copy k has its EVT_TIME_HIGH values moved on by
+    k * dh periods of 4096 us (dh periods cover the sample)."""
+    import evt3
+
+    raw = DATA.read_bytes()
+    pos = 0
+    while raw[pos:pos + 1] == b"%":
+        pos = raw.index(b"\n", pos) + 1
+    words = np.frombuffer(raw[pos: pos + (len(raw) - pos) // 2 * 2], "<u2")
+    ref = evt3.decode_file(str(DATA))
+    dh = int(ref.t[-1] - ref.t[0]) // 4096 + 2
+    th = (words >> 12) == 0x8
+    out = np.empty((repeat, len(words)), np.uint16)
+    for k in range(repeat):
+        w = words.copy()
+        w[th] = 0x8000 | ((w[th] & 0xFFF) + k * dh) & 0xFFF
+        out[k] = w
+    path.write_bytes(raw[:pos] + out.tobytes())
+    return len(ref) * repeat
+
+
+def interleaved_best(fns: dict, rounds: int = ROUNDS) -> dict:
+    best = {k: float("inf") for k in fns}
+    for _ in range(rounds):
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            best[k] = min(best[k], time.perf_counter() - t0)
+    return best
 
 
 def peak_rss_of(path: Path) -> float:
@@ -77,31 +110,46 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         big = Path(tmp) / "big.raw"
         small = Path(tmp) / "small.raw"
+        cam = Path(tmp) / "camera.raw"
         n = make_stream(big, REPEAT)
+        n_cam = camera_stream(cam, REPEAT)
         make_stream(small, REPEAT // 10)
         count_file(small, KERNELS, WINDOW)  # warm the compiled code
-        t_evt3 = best(lambda: evt3.decode_file(str(big)))
-        t_fused = best(lambda: count_file(big, KERNELS, WINDOW, method="fused"))
-        t_two = best(lambda: count_file(big, KERNELS, WINDOW, method="compiled"))
+        count_file(small, KERNELS, WINDOW, threads=1)
+        streams = []
+        for label, path, n_ev in (("camera words", cam, n_cam), ("writer words", big, n)):
+            t = interleaved_best({
+                "evt3": lambda p=path: evt3.decode_file(str(p)),
+                "fused2": lambda p=path: count_file(p, KERNELS, WINDOW, threads=2),
+                "fused1": lambda p=path: count_file(p, KERNELS, WINDOW, threads=1),
+            })
+            assert count_file(path, KERNELS, WINDOW).events == n_ev == len(evt3.decode_file(str(path)))
+            streams.append((label, path, n_ev, t))
+        t_two = min(interleaved_best({"c": lambda: count_file(big, KERNELS, WINDOW, method="compiled")}, 3).values())
         ev = np.concatenate(list(open_events(big)))
         lut = kernel_lut(KERNELS, 1280, 720)
         count_arrays(ev["t"][:1000], ev["x"][:1000], ev["y"][:1000], ev["p"][:1000], lut, WINDOW)
-        t_carr = best(lambda: count_arrays(ev["t"], ev["x"], ev["y"], ev["p"], lut, WINDOW))
-        t_np = best(lambda: count_arrays_numpy(ev, KERNELS, WINDOW))
+        ta = interleaved_best({"np": lambda: count_arrays_numpy(ev, KERNELS, WINDOW),
+                               "c": lambda: count_arrays(ev["t"], ev["x"], ev["y"], ev["p"], lut, WINDOW)})
         rss_small, rss_big = peak_rss_of(small), peak_rss_of(big)
         size_mb = big.stat().st_size / 1e6
-    print(f"EVT 3.0 stream: {n:,} events, {size_mb:.0f} MB (real sample tiled {REPEAT}x), 2 kernels, "
-          f"{WINDOW} us windows, best of 3")
-    print(f"{'route':<44} {'seconds':>8} {'M events/s':>11} {'ratio':>8}")
-    rows = [("evt3 package: decode only (baseline)", t_evt3, t_evt3),
-            ("ours: fused decode + count", t_fused, t_evt3),
-            ("ours: decode to arrays + compiled count", t_two, t_evt3),
-            ("numpy mask + bincount from arrays (baseline)", t_np, t_np),
-            ("ours: compiled count from arrays", t_carr, t_np)]
-    for name, sec, base in rows:
-        print(f"{name:<44} {sec:>8.3f} {n / sec / 1e6:>11.1f} {base / sec:>7.1f}x")
+    print(f"EVT 3.0 streams: the real sample tiled {REPEAT}x, 2 kernels, {WINDOW} us windows, "
+          f"best of {ROUNDS} interleaved rounds")
+    print(f"{'stream':<13} {'route':<46} {'seconds':>8} {'M events/s':>11} {'ratio':>8}")
+    for label, _, n_ev, t in streams:
+        rows = [("evt3 package: decode only (baseline)", t["evt3"]),
+                ("ours: fused decode + count, 2 threads", t["fused2"]),
+                ("ours: fused decode + count, 1 thread", t["fused1"])]
+        for name, sec in rows:
+            print(f"{label:<13} {name:<46} {sec:>8.3f} {n_ev / sec / 1e6:>11.1f} {t['evt3'] / sec:>7.1f}x")
+    t_evt3 = streams[1][3]["evt3"]
+    print(f"{'writer words':<13} {'ours: decode to arrays + compiled count':<46} {t_two:>8.3f} {n / t_two / 1e6:>11.1f} "
+          f"{t_evt3 / t_two:>7.1f}x")
+    for name, sec in (("numpy mask + bincount from arrays (baseline)", ta["np"]),
+                      ("ours: compiled count from arrays", ta["c"])):
+        print(f"{'writer words':<13} {name:<46} {sec:>8.3f} {n / sec / 1e6:>11.1f} {ta['np'] / sec:>7.1f}x")
     print(f"peak RSS of the fused pass: {rss_small:.0f} MB for a {REPEAT // 10}x file, "
-          f"{rss_big:.0f} MB for the {REPEAT}x file")
+          f"{rss_big:.0f} MB for the {REPEAT}x file ({size_mb:.0f} MB)")
 
 
 if __name__ == "__main__":

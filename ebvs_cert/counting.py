@@ -8,20 +8,31 @@ or for checking.
 
 Kernels are sensor pixel boxes (x0, y0, width, height); they may overlap (up
 to 8), an event then counts in each.
+
+EVT 3.0 files, the cameras' own format, take a table-driven kernel (up to two kernels:
+EVT_ADDR_Y and EVT_ADDR_X words without a branch) and, on a machine with two cores, two
+threads: the second derives the decoder state at its starting point without decoding
+(_evt3_advance). The counts grow by the kernels stopping before a time word whose window
+lies beyond them, so no chunk is ever counted twice.
 """
 
 from __future__ import annotations
 
 import csv
 import os
+import threading
 from collections.abc import Iterable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba.extending import intrinsic
 
 from .eventio import EventFormatError, RawReader, open_events
+from .exceptions import EbvsError
 
 __all__ = ["KernelBox", "CountResult", "count_file", "count_arrays", "count_arrays_numpy", "kernel_lut",
            "stream_count", "evt3_stream_count"]
@@ -134,9 +145,15 @@ def _count_event(t, x, y, p, lut, W, counts, cs, nk):
 
 
 @numba.njit(cache=True)
-def _evt3_count(words, st, width, height, lut, W, counts, cs, nk):
-    """EVT 3.0 decode fused with counting. The window index and the before-t0 test change only
-    with the time words, the kernel row only with EVT_ADDR_Y, so an event costs a table look-up."""
+def _evt3_count_general(words, start, until_ready, st, width, height, lut, W, counts, cs, nk, out):
+    """EVT 3.0 decode fused with counting, every case (any number of kernels, before the first
+    time word, events before a given t0). The window index and the before-t0 test change only
+    with the time words, the kernel row only with EVT_ADDR_Y, so an event costs a table look-up.
+
+    Words ``start:`` are read; with ``until_ready`` it stops after the word that makes the
+    table-driven kernel applicable (:func:`_ready`). It also stops before a time word whose
+    window is beyond ``counts``. ``out`` = [events, next word, rows needed (0: none)]; the
+    caller must give ``counts`` a row for the window current at ``start``."""
     th, tl, y, bx, pol, loops, have, bad = st[0], st[1], st[2], st[3], st[4], st[5], st[6], st[7]
     t0, have_t0, wmax, inside, before = cs[0], cs[1], cs[2], cs[4], cs[5]
     cap = counts.shape[0]
@@ -148,7 +165,9 @@ def _evt3_count(words, st, width, height, lut, W, counts, cs, nk):
     flat = lut.ravel()
     roff = y * width if yok else 0
     overflow = False
-    for i in range(words.shape[0]):
+    stop = words.shape[0]
+    need = 0
+    for i in range(start, words.shape[0]):
         w = np.int64(words[i])
         typ = w >> 12
         if typ == 0x2:  # EVT_ADDR_X: the most frequent word
@@ -204,15 +223,20 @@ def _evt3_count(words, st, width, height, lut, W, counts, cs, nk):
             if yok:
                 roff = y * width
         elif typ == 0x6 or typ == 0x8:  # EVT_TIME_LOW / EVT_TIME_HIGH
+            nth, nloops, ntl, nhave = th, loops, tl, have
             if typ == 0x6:
-                tl = w & 0xFFF
+                ntl = w & 0xFFF
             else:
                 nth = w & 0xFFF
                 if have and nth < th and th - nth >= (1 << 11):
-                    loops += 1
-                th = nth
-                have = 1
-            t = (loops << 24) | (th << 12) | tl
+                    nloops += 1
+                nhave = 1
+            nt = (nloops << 24) | (nth << 12) | ntl
+            if have_t0 and nt >= t0 and (nt - t0) // W >= cap:
+                need = (nt - t0) // W + 1  # stop before this word: the caller grows the counts
+                stop = i
+                break
+            th, tl, loops, have, t = nth, ntl, nloops, nhave, nt
             if have_t0:
                 early = t < t0
                 win = (t - t0) // W
@@ -223,10 +247,290 @@ def _evt3_count(words, st, width, height, lut, W, counts, cs, nk):
             pass
         else:
             bad += 1
+        if until_ready and have and have_t0 and not early:
+            stop = i + 1
+            break
     st[0], st[1], st[2], st[3], st[4], st[5], st[6], st[7] = th, tl, y, bx, pol, loops, have, bad
     cs[0], cs[1], cs[2], cs[3], cs[4], cs[5] = t0, have_t0, wmax, 1 if overflow else 0, inside, before
-    return n
+    out[0], out[1], out[2] = n, stop, need
 
+
+# ---------------------------------------------------------------- EVT 3.0, table-driven kernel
+# Most words are EVT_ADDR_Y / EVT_ADDR_X pairs in an order no branch predictor can follow, so
+# the kernel below treats both without a branch: every word looks up its row, its pixel code
+# and a packed increment indexed by its type, polarity and code (zero unless EVT_ADDR_X). The
+# increments are four 16-bit lanes of one int64: kernel 0 and 1 (signed net counts), events
+# inside a kernel, and invalid events (x beyond the sensor, or a row beyond it). Lanes are
+# unpacked at each window change and every _BLOCK words, before any lane can overflow (a
+# word adds at most 12 events).
+_BLOCK = 2048
+_LANE_IN = np.int64(1) << 32
+_LANE_BAD = np.int64(1) << 48
+_ROW_PLAIN, _ROW_BAD = 0, 2048  # offsets in the code table: a row without kernels, a bad row
+_CODE_BAD = 0x80
+_ADDR_X_LANES = 0x2 << 9  # offset of EVT_ADDR_X in the increment table: (type << 1 | pol) << 8
+
+
+@intrinsic
+def _opaque(typingctx, x):
+    """``x`` unchanged, hidden from the optimiser (a barrier for it, no instruction)."""
+    def codegen(context, builder, signature, args):
+        lt = context.get_value_type(signature.args[0])
+        return builder.asm(ir.FunctionType(lt, [lt]), "", "=r,0", [args[0]], side_effect=False)
+    return x(x), codegen
+
+
+@dataclass(frozen=True)
+class _Evt3Tables:
+    """Look-up tables of the table-driven EVT 3.0 kernel (at most two kernels)."""
+
+    rows: np.ndarray   # uint64[2048]: y -> offset of its row in ``codes``
+    codes: np.ndarray  # uint8: per row, 2048 pixel codes (kernel bits, or _CODE_BAD)
+    lanes: np.ndarray  # uint64[8192]: (type << 1 | polarity) << 8 | code -> packed increment
+    types: np.ndarray  # uint64[32]: [type] all ones for EVT_ADDR_Y, [16 + type] 1 for EVT_ADDR_X
+    pop: np.ndarray    # uint8[4096]: popcount of a vector word's mask
+
+    @classmethod
+    def build(cls, lut: np.ndarray) -> _Evt3Tables:
+        height, width = lut.shape
+        krows = np.flatnonzero(lut.any(axis=1))
+        rows = np.full(2048, _ROW_BAD, np.int64)
+        rows[:height] = _ROW_PLAIN
+        rows[krows] = (np.arange(len(krows)) + 2) * 2048
+        codes = np.zeros((len(krows) + 2, 2048), np.uint8)
+        codes[:, width:] = _CODE_BAD
+        codes[1, :] = _CODE_BAD
+        codes[2:, :width] = lut[krows]
+        lanes = np.zeros(16 * 512, np.int64)
+        for pol in (0, 1):
+            for code in range(256):
+                if code & _CODE_BAD:
+                    v = _LANE_BAD
+                elif code:
+                    sgn = 1 if pol else -1
+                    v = _LANE_IN + sum(sgn << (16 * k) for k in range(2) if code >> k & 1)
+                else:
+                    v = 0
+                lanes[_ADDR_X_LANES + pol * 256 + code] = v
+        types = np.zeros(32, np.uint64)
+        types[0x0] = np.uint64(0xFFFF_FFFF_FFFF_FFFF)
+        types[16 + 0x2] = 1
+        pop = np.array([bin(m).count("1") for m in range(4096)], np.uint8)
+        return cls(rows.view(np.uint64), codes.ravel(), lanes.view(np.uint64), types, pop)
+
+
+@numba.njit(inline="always")
+def _unpack(acc):
+    """The four lanes of a packed increment (kernel 0, kernel 1, inside, invalid)."""
+    c0 = acc & 0xFFFF
+    if c0 >= 0x8000:
+        c0 -= 0x10000
+    acc = (acc - c0) >> 16
+    c1 = acc & 0xFFFF
+    if c1 >= 0x8000:
+        c1 -= 0x10000
+    acc = (acc - c1) >> 16
+    return c0, c1, acc & 0xFFFF, acc >> 16
+
+
+# the table kernel's rarely used state lives in memory (``rs``), so that the hot loop keeps
+# its few values in registers: spilling them made every word wait on a store-to-load
+_R_TH, _R_TL, _R_BX, _R_POL, _R_LOOPS, _R_BAD, _R_WIN, _R_WMAX, _R_IN, _R_LBAD, _R_NEED = range(11)
+
+
+@numba.njit(inline="always")
+def _flush(acc, rs, counts, nk):
+    """Add the unpacked lanes of ``acc`` to the current window."""
+    c0, c1, cin, cbad = _unpack(np.int64(acc))
+    rs[_R_LBAD] += cbad
+    if cin:
+        win = rs[_R_WIN]
+        counts[win, 0] += c0
+        if nk > 1:
+            counts[win, 1] += c1
+        rs[_R_IN] += cin
+        if win > rs[_R_WMAX]:
+            rs[_R_WMAX] = win
+
+
+@numba.njit(cache=True)
+def _evt3_count_table(words, start, st, width, tb_rows, codes, lanes, types, pop, W, counts, cs, nk, out):
+    """The steady-state kernel: needs a time word seen, t0 known, at most two kernels, and a
+    row of ``counts`` for the current window. Stops at a time word that would put events
+    before t0 (the general kernel takes over there) or beyond ``counts``. Same state,
+    results and ``out`` as :func:`_evt3_count_general`."""
+    U = np.uint64
+    t0 = cs[0]
+    rs = np.zeros(11, np.int64)
+    rs[_R_TH], rs[_R_TL], rs[_R_BX], rs[_R_POL], rs[_R_LOOPS], rs[_R_BAD] = st[0], st[1], st[3], st[4], st[5], st[7]
+    rs[_R_WIN] = (((st[5] << 24) | (st[0] << 12) | st[1]) - t0) // W
+    rs[_R_WMAX], rs[_R_IN] = cs[2], cs[4]
+    roff = tb_rows[st[2] & 0x7FF]
+    nx = U(0)
+    acc = U(0)
+    n_words = words.shape[0]
+    stop = n_words
+    j0 = start
+    while j0 < n_words and stop == n_words:
+        end = min(n_words, j0 + _BLOCK)
+        for j in range(U(j0), U(end)):  # unsigned: no wrap-around code on the indices
+            w = U(words[j])
+            typ = w >> U(12)
+            low = w & U(0x7FF)
+            # EVT_ADDR_Y sets the row, EVT_ADDR_X adds its increment; neither branches
+            roff = roff ^ ((roff ^ tb_rows[low]) & types[typ])
+            acc += lanes[((w >> U(11)) << U(8)) + U(codes[roff + low])]
+            nx += types[U(16) + typ]
+            if (typ | U(0x2)) == U(0x2):
+                continue
+            # a rare word (vector, time, base x, other): plain branches, state in ``rs``
+            wi, ti, ro = np.int64(w), np.int64(typ), np.int64(roff)
+            low12 = wi & 0xFFF
+            if ti == 0x4 or ti == 0x5:
+                nb = 12 if ti == 0x4 else 8
+                msk = wi & (0xFFF if nb == 12 else 0xFF)
+                bx = rs[_R_BX]
+                if ro == _ROW_PLAIN and bx + nb <= width:
+                    nx += U(pop[msk])
+                else:
+                    base = _ADDR_X_LANES + rs[_R_POL] * 256
+                    for b in range(nb):
+                        if (msk >> b) & 1:
+                            x = bx + b
+                            acc += lanes[base + (codes[ro + x] if x < 2048 else _CODE_BAD)]
+                            nx += U(1)
+                rs[_R_BX] = bx + nb
+            elif ti == 0x6 or ti == 0x8:
+                th, loops, tl = rs[_R_TH], rs[_R_LOOPS], rs[_R_TL]
+                if ti == 0x6:
+                    tl = low12
+                else:
+                    if low12 < th and th - low12 >= (1 << 11):
+                        loops += 1
+                    th = low12
+                t = (loops << 24) | (th << 12) | tl
+                if t < t0:  # the general kernel reads this word again
+                    stop = np.int64(j)
+                    break
+                nw = (t - t0) // W
+                if nw >= counts.shape[0]:  # the caller grows the counts and calls again
+                    rs[_R_NEED] = nw + 1
+                    stop = np.int64(j)
+                    break
+                rs[_R_TH], rs[_R_LOOPS], rs[_R_TL] = th, loops, tl
+                if nw != rs[_R_WIN]:
+                    _flush(acc, rs, counts, nk)
+                    acc = U(0)
+                    rs[_R_WIN] = nw
+            elif ti == 0x3:
+                rs[_R_BX] = low12 & 0x7FF
+                rs[_R_POL] = low12 >> 11
+            elif ti == 0xA or ti == 0xE or ti == 0x7 or ti == 0xF:
+                pass
+            else:
+                rs[_R_BAD] += 1
+        _flush(acc, rs, counts, nk)
+        acc = U(0)
+        j0 = end
+    y = st[2]
+    for k in range(stop - 1, start - 1, -1):  # the row: the last EVT_ADDR_Y read, if any
+        if words[k] >> 12 == 0x0:
+            y = np.int64(words[k]) & 0x7FF
+            break
+    st[0], st[1], st[2], st[3], st[4], st[5], st[7] = (rs[_R_TH], rs[_R_TL], y, rs[_R_BX], rs[_R_POL], rs[_R_LOOPS],
+                                                       rs[_R_BAD] + rs[_R_LBAD])
+    cs[2], cs[3], cs[4] = rs[_R_WMAX], 0, rs[_R_IN]
+    out[0], out[1], out[2] = np.int64(nx) - rs[_R_LBAD], stop, rs[_R_NEED]
+
+
+@numba.njit(inline="always")
+def _ready(st, cs):
+    """The table-driven kernel applies: a time word seen, t0 known, the time not before it."""
+    if not (st[6] and cs[1]):
+        return False
+    return ((st[5] << 24) | (st[0] << 12) | st[1]) >= cs[0]
+
+
+@numba.njit(cache=True, nogil=True)
+def _evt3_count(words, start, st, width, height, lut, W, counts, cs, nk, rows, codes, lanes, types, pop, out):
+    """EVT 3.0 decode fused with counting of ``words[start:]``: the table-driven kernel
+    wherever it applies, the general one elsewhere. ``out`` = [events, next word, rows
+    needed]: with rows needed > 0 the caller grows ``counts`` and calls again from next word."""
+    n = 0
+    i = start
+    general = False  # the table kernel stopped at a time word before t0: the general one reads it
+    while i < words.shape[0]:
+        if nk <= 2 and not general and _ready(st, cs):
+            _evt3_count_table(words, i, st, width, rows, codes, lanes, types, pop, W, counts, cs, nk, out)
+            general = out[1] < words.shape[0] and out[2] == 0
+        else:
+            _evt3_count_general(words, i, nk <= 2, st, width, height, lut, W, counts, cs, nk, out)
+            general = False
+        n += out[0]
+        i = out[1]
+        if cs[3] or out[2]:
+            break
+    out[0], out[1] = n, i
+
+
+@numba.njit(inline="always")
+def _advance_time_high(words, th, loops, have):
+    for i in range(words.shape[0]):
+        w = np.int64(words[i])
+        if w >> 12 == 0x8:
+            nth = w & 0xFFF
+            if have and nth < th and th - nth >= (1 << 11):
+                loops += 1
+            th = nth
+            have = 1
+    return th, loops, have
+
+
+@numba.njit(cache=True, nogil=True)
+def _evt3_advance(words, st, new):
+    """The decoder state after ``words`` without decoding them, into ``new`` (its invalid-word
+    count 0). Blocks of 256 words are first tested by a vectorised count; only blocks holding
+    an EVT_TIME_HIGH (the 24-bit wrap needs each of them) are read word by word. The last
+    EVT_TIME_LOW, EVT_ADDR_Y and VECT_BASE_X (with the vector words after it) are found
+    backward."""
+    th, tl, y, bx, pol, loops, have = st[0], st[1], st[2], st[3], st[4], st[5], st[6]
+    n = words.shape[0]
+    n_base = 0
+    full = n // 256
+    for blk in range(full):
+        v = words[blk * 256:(blk + 1) * 256]
+        h_th = 0
+        h_bx = 0
+        for i in range(256):  # fixed trip count: vectorised
+            h_th += (v[i] >> 12) == 0x8
+            h_bx += (v[i] >> 12) == 0x3
+        n_base += h_bx
+        if h_th:
+            th, loops, have = _advance_time_high(v, th, loops, have)
+    rest = words[full * 256:]
+    th, loops, have = _advance_time_high(rest, th, loops, have)
+    for i in range(rest.shape[0]):
+        n_base += (rest[i] >> 12) == 0x3
+    inc = 0
+    need_tl, need_y, need_bx = True, True, n_base > 0
+    for i in range(n - 1, -1, -1):
+        if not (need_tl or need_y or need_bx):
+            break
+        w = np.int64(words[i])
+        typ = w >> 12
+        if typ == 0x6 and need_tl:
+            tl, need_tl = w & 0xFFF, False
+        elif typ == 0x0 and need_y:
+            y, need_y = w & 0x7FF, False
+        elif need_bx and (typ == 0x4 or typ == 0x5):
+            inc += 12 if typ == 0x4 else 8
+        elif need_bx and typ == 0x3:
+            bx, pol, need_bx = w & 0x7FF, (w >> 11) & 1, False
+    if n_base == 0:  # no VECT_BASE_X: every vector word moves the base on
+        for i in range(n):
+            typ = words[i] >> 12
+            inc += 12 * (typ == 0x4) + 8 * (typ == 0x5)
+    new[0], new[1], new[2], new[3], new[4], new[5], new[6], new[7] = th, tl, y, bx + inc, pol, loops, have, 0
 
 @numba.njit(cache=True)
 def _evt2_count(words, st, width, height, lut, W, counts, cs, nk):
@@ -415,7 +719,8 @@ def evt3_stream_count(words, st, width, height, lut, base, W, counts, totals, nk
     return wmax
 
 
-_FUSED = {"evt3": (_evt3_count, 8), "evt2": (_evt2_count, 3)}
+_FUSED = {"evt2": (_evt2_count, 3)}  # EVT 3.0 has its own driver, _run_fused_evt3
+_FUSED_FORMATS = ("evt3", *_FUSED)
 
 
 def _grow(counts: np.ndarray, need: int) -> np.ndarray:
@@ -424,7 +729,138 @@ def _grow(counts: np.ndarray, need: int) -> np.ndarray:
     return new
 
 
-def _run_fused(reader: RawReader, lut, window_us, t0_us, nk):
+class _Evt3Lane:
+    """Counts and counting state of one thread of the EVT 3.0 pass (windows are absolute:
+    the lanes' counts add up)."""
+
+    def __init__(self, nk: int, t0_us: int | None, window_us: int, reader: RawReader, lut, tb) -> None:
+        self.counts = np.zeros((1024, nk), np.int64)
+        self.cs = np.array([0 if t0_us is None else t0_us, 0 if t0_us is None else 1, -1, 0, 0, 0], np.int64)
+        self.W = window_us
+        self.args = (reader.width, reader.height, lut)
+        self.tables = (tb.rows, tb.codes, tb.lanes, tb.types, tb.pop)
+        self.out = np.zeros(3, np.int64)
+
+    def run(self, words, st) -> int:
+        """Count ``words`` from state ``st`` (updated); returns the number of events."""
+        if self.cs[1]:  # the counts need a row for the window current at the start
+            t = (int(st[5]) << 24) | (int(st[0]) << 12) | int(st[1])
+            if t >= self.cs[0] and (t - self.cs[0]) // self.W >= self.counts.shape[0]:
+                self.counts = _grow(self.counts, (t - int(self.cs[0])) // self.W + 1)
+        n, i, out = 0, 0, self.out
+        while True:
+            _evt3_count(words, i, st, *self.args, self.W, self.counts, self.cs, self.counts.shape[1],
+                        *self.tables, out)
+            n += int(out[0])
+            if self.cs[3]:  # cannot happen: the kernels stop before leaving the counts
+                raise EbvsError("internal error: EVT 3.0 counts overran their rows")
+            if not out[2]:
+                return n
+            self.counts = _grow(self.counts, int(out[2]))
+            i = int(out[1])
+
+
+def _pread_words(fd: int, buf: np.ndarray, offset: int) -> tuple[np.ndarray, int]:
+    """Read up to ``buf``'s size at ``offset`` into it: (read-only view of the whole words,
+    bytes read). Positional reads, so two threads can read one file; reused buffers, so no
+    page faults and no unmapping per chunk."""
+    mv = memoryview(buf).cast("B")
+    got = 0
+    while got < len(mv):
+        k = os.preadv(fd, [mv[got:]], offset + got)
+        if k == 0:
+            break
+        got += k
+    view = buf[: got // buf.itemsize]
+    view.flags.writeable = False  # the kernels are compiled for read-only words
+    return view, got
+
+
+# Share of the file the first thread counts when two do: the second one also runs
+# _evt3_advance over that share (about a quarter of the cost of counting it) before
+# counting the rest, so both finish together near 0.58.
+_SPLIT = 0.58
+
+
+def _run_fused_evt3(reader: RawReader, lut, window_us, t0_us, nk, threads):
+    """EVT 3.0 files. With two threads the file is cut in two: the first thread counts the
+    first part; the second derives the state at the cut with :func:`_evt3_advance` (no
+    decoding) and counts the rest. Results do not depend on the number of threads."""
+    tb = _Evt3Tables.build(lut)
+    lanes = [_Evt3Lane(nk, t0_us, window_us, reader, lut, tb) for _ in range(2)]
+    step = reader.chunk_bytes - reader.chunk_bytes % 2
+    start = reader.header.size
+    end = os.path.getsize(reader.path)
+    n_chunks = -(-(end - start) // step)
+    cut = start + int(n_chunks * _SPLIT) * step if threads > 1 and n_chunks >= 4 else end
+    fd = os.open(reader.path, os.O_RDONLY)
+    t0_known = threading.Event()
+    trailing = [0]
+
+    def scan(lane, st, lo, hi, count=True):
+        buf = np.empty(step // 2, np.uint16)
+        nxt = np.zeros(8, np.int64)
+        events, pos = 0, lo
+        while pos < hi:
+            words, got = _pread_words(fd, buf[: (min(step, hi - pos) + 1) // 2], pos)
+            if got == 0:
+                break
+            pos += got
+            if pos >= end:
+                trailing[0] = got % 2
+            if count:
+                events += lane.run(words, st)
+                if lane.cs[1]:
+                    t0_known.set()
+            else:
+                _evt3_advance(words, st, nxt)
+                nxt[7] = st[7]
+                st[:] = nxt
+        return events
+
+    def second():
+        st = np.zeros(8, np.int64)
+        scan(None, st, start, cut, count=False)
+        at_cut = st.copy()
+        t0_known.wait()
+        if lanes[0].cs[1]:
+            lanes[1].cs[0], lanes[1].cs[1] = lanes[0].cs[0], 1
+        return at_cut, st, scan(lanes[1], st, cut, end)
+
+    st = np.zeros(8, np.int64)
+    try:
+        if cut < end:
+            with ThreadPoolExecutor(1) as pool:
+                fut = pool.submit(second)
+                try:
+                    events = scan(lanes[0], st, start, cut)
+                finally:
+                    t0_known.set()  # no event in the first part: the second thread finds t0
+                at_cut, st2, n2 = fut.result()
+            if not np.array_equal(at_cut[:7], st[:7]):
+                raise EbvsError(f"internal error: EVT 3.0 state derived {at_cut[:7]} != decoded {st[:7]}")
+            events += n2
+            st2[7] += st[7]
+            st = st2
+        else:
+            events = scan(lanes[0], st, start, end)
+    finally:
+        os.close(fd)
+    reader.stats.trailing_bytes = trailing[0]
+    reader.stats.corrupt = int(st[7])
+    c0, c1 = lanes[0].cs, lanes[1].cs
+    t0 = int(c0[0]) if c0[1] else (int(c1[0]) if c1[1] else None)
+    rows = max(lanes[0].counts.shape[0], lanes[1].counts.shape[0])
+    counts = np.zeros((rows, nk), np.int64)
+    for ln in lanes:
+        counts[: ln.counts.shape[0]] += ln.counts
+    wmax = max(c0[2], c1[2])
+    return counts[: wmax + 1], t0, events, int(c0[4] + c1[4]), int(c0[5] + c1[5])
+
+
+def _run_fused(reader: RawReader, lut, window_us, t0_us, nk, threads=1):
+    if reader.format == "evt3":
+        return _run_fused_evt3(reader, lut, window_us, t0_us, nk, threads)
     fn, nstate = _FUSED[reader.format]
     st = np.zeros(nstate, np.int64)
     cs = np.array([0 if t0_us is None else t0_us, 0 if t0_us is None else 1, -1, 0, 0, 0], np.int64)
@@ -489,11 +925,14 @@ def count_arrays_numpy(events: np.ndarray, kernels: Sequence[KernelBox], window_
 
 
 def count_file(path: str | os.PathLike, kernels: Iterable[KernelBox], window_us: int,
-               t0_us: int | None = None, method: str = "fused", chunk_bytes: int = 1 << 20) -> CountResult:
+               t0_us: int | None = None, method: str = "fused", chunk_bytes: int = 1 << 20,
+               threads: int | None = None) -> CountResult:
     """Net counts per window of an event file.
 
     ``method``: "fused" (decode and count in one compiled pass, RAW EVT 3.0 / 2.0), "compiled"
     (decode, then the compiled counter) or "numpy" (decode, then masks and bincount).
+    ``threads``: the fused EVT 3.0 pass counts pairs of chunks on two threads (default: two
+    where the machine has them); the results do not depend on it.
     """
     kernels = tuple(kernels)
     if not isinstance(window_us, (int, np.integer)) or window_us <= 0:
@@ -503,8 +942,9 @@ def count_file(path: str | os.PathLike, kernels: Iterable[KernelBox], window_us:
         raise EventFormatError(f"{path}: sensor size unknown; needed to place the kernels")
     lut = kernel_lut(kernels, reader.width, reader.height)
     nk = len(kernels)
-    if method == "fused" and isinstance(reader, RawReader) and reader.format in _FUSED:
-        counts, t0, events, inside, before = _run_fused(reader, lut, int(window_us), t0_us, nk)
+    if method == "fused" and isinstance(reader, RawReader) and reader.format in _FUSED_FORMATS:
+        threads = min(2, os.cpu_count() or 1) if threads is None else int(threads)
+        counts, t0, events, inside, before = _run_fused(reader, lut, int(window_us), t0_us, nk, threads)
         return CountResult(int(window_us), t0, kernels, counts, events, inside, before, reader.stats.corrupt)
     if method not in ("fused", "compiled", "numpy"):
         raise EventFormatError(f"unknown counting method {method!r}")
