@@ -4,7 +4,9 @@ The stream: the real EVT 3.0 sample's events (25 M events/s) stretched in time b
 10 M events/s and tiled to 2 s, written as EVT 3.0; replayed paced to its own time through
 the full loop (decode, counting, median, generated C controller, saturation, actuator).
 Latency: from reading the bytes that complete a window to handing its command to the
-actuator. Side by side: the same replay as fast as possible. Run: python benchmarks/bench_runtime.py
+actuator. The paced replay sleeps, then spins the last RuntimeConfig.spin_us before each
+read (default 500 us); the row "sleep only" shows what a core woken from sleep costs.
+Side by side: the same replay as fast as possible. Run: python benchmarks/bench_runtime.py
 """
 
 from __future__ import annotations
@@ -50,10 +52,12 @@ def main() -> None:
         f = Path(tmp) / "s.raw"
         n = make(f)
         rows = {}
-        for name, realtime in (("real-time replay", True), ("as fast as possible", False)):
+        for name, cfg in (("real-time replay", RuntimeConfig(realtime=True)),
+                          ("real-time, sleep only", RuntimeConfig(realtime=True, spin_us=0)),
+                          ("as fast as possible", RuntimeConfig())):
             runs = []
             for _ in range(REPEAT):
-                s = run(open_events(f, chunk_bytes=READ), NullActuator(), setup, RuntimeConfig(realtime=realtime))
+                s = run(open_events(f, chunk_bytes=READ), NullActuator(), setup, cfg)
                 runs.append((s.to_dict(), n / s.wall_seconds))
             rows[name] = runs
     print(f"runtime on {n:,} events at {RATE / 1e6:.0f} M events/s for {DURATION:.0f} s, "

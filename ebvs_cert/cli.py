@@ -366,7 +366,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .sources import open_source
 
     setup = load_setup(args.config)
-    cfg = RuntimeConfig(median=args.median, realtime=args.realtime)
+    cfg = RuntimeConfig(median=args.median, realtime=args.realtime, spin_us=args.spin_us)
     source = open_source(args.source, setup.camera.width, setup.camera.height)
     act = open_actuator(args.actuator, setup, setup.control.dt)
     try:
@@ -534,6 +534,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--source", required=True, help="event file, udp://HOST:PORT, evk4 or metavision")
     s.add_argument("--actuator", default="null", help="udp://HOST:PORT, serial:DEV, qcar, sim or null")
     s.add_argument("--realtime", action="store_true", help="pace a replay to the recording's time")
+    s.add_argument("--spin-us", type=float, default=500.0,
+                   help="pacing spins this long before each read instead of sleeping (0: sleep only)")
     s.add_argument("--median", type=int, default=3)
     s.add_argument("--log", metavar="FILE.csv", help="per-window log")
     s.add_argument("--json", action="store_true")

@@ -14,6 +14,7 @@ window is logged (counts, estimates, command, latency) as a CSV row that
 from __future__ import annotations
 
 import csv
+import gc
 import math
 import os
 import time
@@ -53,6 +54,12 @@ class RuntimeConfig:
     """Valid range |v_hat| <= v_max [m/s]."""
     realtime: bool = False
     """Pace a replay to the recording's own time."""
+    spin_us: float = 500.0
+    """Pacing sleeps until this long before the next read, then spins: a core woken from
+    sleep runs the next window several times slower (cold caches, clock ramp)."""
+    gc_off: bool = True
+    """Keep Python's cyclic garbage collector off during the loop (no collection pauses in
+    the latency tail); it runs once before and again after."""
     alpha_q: float | None = None
     """K1 constant; None: the setup's calibrated value, else Theorem 1's 1 / (C_q dt)."""
     alpha_l: float | None = None
@@ -63,6 +70,8 @@ class RuntimeConfig:
             raise EventFormatError(f"median length must be odd and >= 1, got {self.median}")
         if not self.u_max > 0 or not self.no_event_timeout_us > 0 or not self.storm_rate > 0:
             raise EventFormatError("u_max, no_event_timeout_us and storm_rate must be positive")
+        if not self.spin_us >= 0:
+            raise EventFormatError(f"spin_us must be >= 0, got {self.spin_us}")
 
 
 def setup_kernels(setup: Setup) -> tuple[KernelBox, KernelBox]:
@@ -325,6 +334,10 @@ def run(source: Iterable[np.ndarray], actuator, setup: Setup | None = None, cfg:
             return False
         return True
 
+    gc_was = gc.isenabled()
+    if cfg.gc_off:
+        gc.collect()
+        gc.disable()
     try:
         # RAW EVT 3.0 (files and the UDP stream): decode and count in one compiled pass
         fused = getattr(source, "format", None) == "evt3" and hasattr(source, "word_chunks")
@@ -356,9 +369,7 @@ def run(source: Iterable[np.ndarray], actuator, setup: Setup | None = None, cfg:
                     return summary
             if cfg.realtime and counter.last_t is not None:
                 # pace a replay: read the next bytes when the camera would have sent them
-                ahead = (counter.last_t - t_first) * 1e-6 - (time.perf_counter() - wall0)
-                if ahead > 0:
-                    time.sleep(ahead)
+                _pace_until(wall0 + (counter.last_t - t_first) * 1e-6, cfg.spin_us * 1e-6)
         if getattr(source, "live", False):
             # a live stream that ends has gone silent: stop the car, with the reason
             timeout = getattr(source, "idle_timeout", cfg.no_event_timeout_us * 1e-6)
@@ -375,9 +386,20 @@ def run(source: Iterable[np.ndarray], actuator, setup: Setup | None = None, cfg:
             emit(k, net, events, 0)
     finally:
         summary.wall_seconds = time.perf_counter() - wall0
+        if gc_was:
+            gc.enable()
         if fh:
             fh.close()
     return summary
+
+
+def _pace_until(deadline: float, spin: float) -> None:
+    """Wait until ``deadline`` (perf_counter seconds): sleep, then spin the last ``spin`` s."""
+    ahead = deadline - time.perf_counter()
+    if ahead > spin:
+        time.sleep(ahead - spin)
+    while time.perf_counter() < deadline:
+        pass
 
 
 def read_run_log(path: str | os.PathLike) -> dict[str, np.ndarray]:

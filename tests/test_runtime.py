@@ -18,6 +18,7 @@ from ebvs_cert.actuators import (
     unpack_command,
 )
 from ebvs_cert.dvs import EVENT_DTYPE
+from ebvs_cert.eventio import EventFormatError
 from ebvs_cert.runtime import RuntimeConfig, StreamingCounter, plot_run_log, read_run_log, run, setup_kernels
 
 
@@ -254,3 +255,35 @@ def test_udp_source_events_roundtrip(recording):
     for f in ("t", "x", "y", "p"):
         np.testing.assert_array_equal(got[f], ev[f])
     assert src.time_us == int(ev["t"][-1])
+
+
+def test_realtime_pacing_spins_and_restores_gc(paper, recording, tmp_path):
+    """A paced replay takes the recording's own time (sleep, then spin), commands the same as
+    an unpaced one, and leaves the garbage collector as it found it."""
+    import gc
+    import time
+
+    from ebvs_cert.actuators import NullActuator
+    from ebvs_cert.eventio import open_events, write_evt3
+    from ebvs_cert.runtime import RuntimeConfig, _pace_until, run
+
+    ev = recording.events[recording.events["t"] < recording.events["t"][0] + 300_000]
+    f = tmp_path / "p.raw"
+    write_evt3(f, ev)
+    span = (ev["t"][-1] - ev["t"][0]) * 1e-6
+    logs = []
+    for cfg in (RuntimeConfig(realtime=True), RuntimeConfig(realtime=True, spin_us=0), RuntimeConfig()):
+        assert gc.isenabled()
+        log = tmp_path / f"l{len(logs)}.csv"
+        s = run(open_events(f, chunk_bytes=4096), NullActuator(), paper, cfg, log_path=log)
+        assert gc.isenabled()
+        if cfg.realtime:
+            assert s.wall_seconds >= 0.95 * span
+        logs.append(read_run_log(log)["u"])
+    np.testing.assert_array_equal(logs[0], logs[2])
+    np.testing.assert_array_equal(logs[1], logs[2])
+    t0 = time.perf_counter()
+    _pace_until(t0 + 0.01, 0.002)
+    assert time.perf_counter() >= t0 + 0.01
+    with pytest.raises(EventFormatError, match="spin_us"):
+        RuntimeConfig(spin_us=-1)
