@@ -278,11 +278,21 @@ def _cmd_robust(args: argparse.Namespace) -> int:
     return 0
 
 
+def _law_setup(args: argparse.Namespace):
+    """The setup of ``--config``, with ``--law-switch`` applied where given."""
+    import dataclasses
+
+    setup = load_setup(args.config)
+    if getattr(args, "law_switch", None):
+        setup = dataclasses.replace(setup, control=dataclasses.replace(setup.control, switch=args.law_switch))
+    return setup
+
+
 # ---------------------------------------------------------------- codegen
 def _cmd_codegen(args: argparse.Namespace) -> int:
     from .codegen import compile_program, find_compiler, generate
 
-    setup = load_setup(args.config)
+    setup = _law_setup(args)
     gen = generate(args.out, setup, parametric=args.parametric)
     out = gen.to_dict()
     if args.build:
@@ -303,7 +313,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from .eventio import write_evt3
     from .sim import SimConfig, plot_simulation, simulate
 
-    setup = load_setup(args.config)
+    setup = _law_setup(args)
     dvs = DvsParams.ideal() if args.ideal_camera else DvsParams(seed=args.seed)
     cfg = SimConfig(duration=args.duration, ideal=args.ideal, dvs=dvs, median=args.median,
                     x0=args.x0, v0=args.v0, target_switch=args.switch_period if args.target_switch else None,
@@ -365,7 +375,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .runtime import RuntimeConfig, run
     from .sources import open_source
 
-    setup = load_setup(args.config)
+    setup = _law_setup(args)
     cfg = RuntimeConfig(median=args.median, realtime=args.realtime, spin_us=args.spin_us)
     source = open_source(args.source, setup.camera.width, setup.camera.height)
     act = open_actuator(args.actuator, setup, setup.control.dt)
@@ -413,7 +423,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
 def _cmd_sil(args: argparse.Namespace) -> int:
     from .simlink import sim_in_the_loop
 
-    setup = load_setup(args.config)
+    setup = _law_setup(args)
     r = sim_in_the_loop(setup, duration=args.duration, log_path=args.log,
                         silence_after=args.cut_after)
     if args.json:
@@ -490,6 +500,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("codegen", help="generate the controller as C code (CasADi)")
     s.add_argument("--config", help="TOML file overriding the paper's setup")
+    s.add_argument("--law-switch", choices=("v_hat", "reference"), default=None,
+                   help="what picks law (8)'s forward/backward constants: v_hat (the paper) or the "
+                        "orbit's reference velocity (default: the setup's, v_hat)")
     s.add_argument("--out", required=True, help="output directory")
     s.add_argument("--parametric", action="store_true", help="parameters as a fourth input")
     s.add_argument("--build", action="store_true", help="also compile the standalone program (cached)")
@@ -498,6 +511,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("simulate", help="closed loop: plant + DVS camera + generated controller")
     s.add_argument("--config", help="TOML file overriding the paper's setup")
+    s.add_argument("--law-switch", choices=("v_hat", "reference"), default=None,
+                   help="what picks law (8)'s forward/backward constants: v_hat (the paper) or the "
+                        "orbit's reference velocity (default: the setup's, v_hat)")
     s.add_argument("--duration", type=float, default=30.0, help="simulated time [s]")
     s.add_argument("--ideal", action="store_true", help="feed back exact x xdot and xdot (no camera)")
     s.add_argument("--ideal-camera", action="store_true", help="no mismatch, refractory or noise")
@@ -531,6 +547,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("run", help="the runtime: events in, duty commands out (generated controller)")
     s.add_argument("--config", help="TOML file overriding the paper's setup")
+    s.add_argument("--law-switch", choices=("v_hat", "reference"), default=None,
+                   help="what picks law (8)'s forward/backward constants: v_hat (the paper) or the "
+                        "orbit's reference velocity (default: the setup's, v_hat)")
     s.add_argument("--source", required=True, help="event file, udp://HOST:PORT, evk4 or metavision")
     s.add_argument("--actuator", default="null", help="udp://HOST:PORT, serial:DEV, qcar, sim or null")
     s.add_argument("--realtime", action="store_true", help="pace a replay to the recording's time")
@@ -552,6 +571,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("sim-in-the-loop", help="simulator as a camera process on loopback + the runtime")
     s.add_argument("--config", help="TOML file overriding the paper's setup")
+    s.add_argument("--law-switch", choices=("v_hat", "reference"), default=None,
+                   help="what picks law (8)'s forward/backward constants: v_hat (the paper) or the "
+                        "orbit's reference velocity (default: the setup's, v_hat)")
     s.add_argument("--duration", type=float, default=20.0)
     s.add_argument("--cut-after", type=float, default=None, help="cut the event stream after S seconds")
     s.add_argument("--log", metavar="FILE.csv")

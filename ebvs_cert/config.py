@@ -338,6 +338,9 @@ class Orbit:
         return 2 * math.pi / self.omega
 
 
+SWITCHES = ("v_hat", "reference")
+
+
 @dataclass(frozen=True)
 class Control:
     """Feedback gain and sensing window."""
@@ -352,8 +355,14 @@ class Control:
     """Calibrated K1 constant [m^2/s per count] (ebvs-cert calibrate writes it); None: not calibrated."""
     alpha_l: float | None = None
     """Calibrated K2 constant [m/s per count]; None: not calibrated."""
+    switch: str = "v_hat"
+    """What picks the forward or backward plant constants of law (8): "v_hat" (the paper: the
+    sign of the velocity estimate), or "reference" (the sign of the orbit's velocity
+    a omega cos(omega t), the switching the certificate's linearisation assumes)."""
 
     def __post_init__(self) -> None:
+        if self.switch not in SWITCHES:
+            raise ConfigError(f"Control.switch must be one of {SWITCHES}, got {self.switch!r}")
         _positive("Control.K", self.K)
         _positive("Control.dt", self.dt)
         if self.u_max is not None:

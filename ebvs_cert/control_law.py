@@ -134,10 +134,18 @@ PARAM_NAMES = ("p1_fwd", "p2_fwd", "p3_fwd", "p1_bwd", "p2_bwd", "p3_bwd", "beta
 _PARAM_SYMBOLS = sp.symbols(" ".join(PARAM_NAMES), real=True)
 
 
-def switching_law_expression(s: LawSymbols = SYM) -> sp.Expr:
-    """Law (8) with p1, p2, p3 blended by s = (1 + tanh(beta v_hat)) / 2 (the paper's switch)."""
+def switching_law_expression(s: LawSymbols = SYM, switch: str = "v_hat") -> sp.Expr:
+    """Law (8) with p1, p2, p3 blended by (1 + tanh(beta v_hat)) / 2 (the paper's switch) or,
+    with ``switch="reference"``, by (1 + tanh(beta cos(omega t))) / 2: the sign of the orbit's
+    velocity, which the estimate loses near each reversal (a DVS pixel needs 2C of contrast
+    before it fires the other polarity)."""
     P = dict(zip(PARAM_NAMES, _PARAM_SYMBOLS))
-    sw = (1 + sp.tanh(P["beta"] * s.v_hat)) / 2
+    if switch == "v_hat":
+        sw = (1 + sp.tanh(P["beta"] * s.v_hat)) / 2
+    elif switch == "reference":
+        sw = (1 + sp.tanh(P["beta"] * sp.cos(P["omega"] * T))) / 2
+    else:
+        raise ValueError(f"switch must be 'v_hat' or 'reference', got {switch!r}")
     blend = {
         s.p1: sw * P["p1_fwd"] + (1 - sw) * P["p1_bwd"],
         s.p2: sw * P["p2_fwd"] + (1 - sw) * P["p2_bwd"],
@@ -161,7 +169,7 @@ def _law_args():
 
 def numpy_law(setup: Setup):
     """Law (8) with switching as a vectorised numpy function u(t, xv_hat, v_hat)."""
-    fn = sp.lambdify(_law_args(), switching_law_expression(), "numpy")
+    fn = sp.lambdify(_law_args(), switching_law_expression(switch=setup.control.switch), "numpy")
     vals = tuple(law_parameters(setup).values())
 
     def u(t, xv_hat, v_hat):
@@ -185,7 +193,7 @@ def casadi_law(setup: Setup | None = None, parametric: bool = False):
 
     setup = setup or paper_setup()
     mapping = {"sin": ca.sin, "cos": ca.cos, "tanh": ca.tanh, "exp": ca.exp, "sqrt": ca.sqrt}
-    fn = sp.lambdify(_law_args(), switching_law_expression(), modules=[mapping])
+    fn = sp.lambdify(_law_args(), switching_law_expression(switch=setup.control.switch), modules=[mapping])
     t, xv, v = ca.SX.sym("t"), ca.SX.sym("xv_hat"), ca.SX.sym("v_hat")
     if parametric:
         p = ca.SX.sym("params", len(PARAM_NAMES))

@@ -108,20 +108,32 @@ def theoretical_alphas(setup: Setup) -> tuple[float, float]:
 
 def orbit_metrics(t: np.ndarray, x_rel: np.ndarray, v: np.ndarray, a: float, omega: float,
                   tail: float = 10.0) -> dict[str, float]:
-    """Amplitude, period (upward zero crossings) and RMS orbit error over the last ``tail`` s."""
+    """The orbit over the last ``tail`` s.
+
+    ``amplitude``: the mean over the complete cycles (between upward zero crossings) of half
+    their peak-to-peak, the limit cycle's own amplitude; ``center``: the mean of the cycles'
+    mid-points (the orbit's offset); ``extent``: half the peak-to-peak of the whole tail (both
+    together: a slowly wandering centre widens it). ``period``: mean time between upward zero
+    crossings. ``orbit_error_rms``: RMS distance to a sin(omega t), centre offset included.
+    """
     sel = t >= t[-1] - tail
     tt, xx, vv = t[sel], x_rel[sel], v[sel]
-    amp = 0.5 * (xx.max() - xx.min())
     c = xx - xx.mean()
     up = np.nonzero((c[:-1] < 0) & (c[1:] >= 0))[0]
     tz = tt[up] - c[up] * (tt[up + 1] - tt[up]) / (c[up + 1] - c[up])
     period = float(np.mean(np.diff(tz))) if len(tz) > 1 else math.nan
+    cycles = [xx[i0:i1 + 1] for i0, i1 in zip(up[:-1], up[1:])]
+    if cycles:
+        amp = float(np.mean([0.5 * (cy.max() - cy.min()) for cy in cycles]))
+        center = float(np.mean([0.5 * (cy.max() + cy.min()) for cy in cycles]))
+    else:
+        amp, center = math.nan, math.nan
     xs = a * np.sin(omega * tt)
     vs = a * omega * np.cos(omega * tt)
     err = float(np.sqrt(np.mean((xx - xs) ** 2)))
     err_state = float(np.sqrt(np.mean((xx - xs) ** 2 + (vv - vs) ** 2)))
-    return {"amplitude": float(amp), "period": period, "orbit_error_rms": err,
-            "state_error_rms": err_state}
+    return {"amplitude": amp, "center": center, "extent": float(0.5 * (xx.max() - xx.min())),
+            "period": period, "cycles": len(cycles), "orbit_error_rms": err, "state_error_rms": err_state}
 
 
 @dataclass(frozen=True)

@@ -249,23 +249,48 @@ def table1_claims(duration: float = 20.0, out_dir: str | None = None) -> list[Cl
     ]
 
 
+def _with_switch(setup, switch):
+    import dataclasses
+
+    return dataclasses.replace(setup, control=dataclasses.replace(setup.control, switch=switch))
+
+
+def _v_hat_switch_explain(printed: float, reproduced: float) -> str | None:
+    if reproduced < printed:
+        return ("law (8) switched on sign(v_hat), as printed: after each reversal the pixels need 2C "
+                "of contrast before firing again, v_hat stays near 0 and the friction constant p3 is "
+                "blended away, so the loop drives less; switched on the orbit's velocity (the switching "
+                "the linearisation assumes) the amplitude matches, see fig5a.amplitude_reference_switch")
+    return None
+
+
 def fig5a_claims(out_dir: str | None = None) -> list[Claim]:
     from ebvs_cert.config import paper_setup
     from ebvs_cert.sim import SimConfig, plot_simulation, simulate
 
     s = paper_setup()
-    r = simulate(s, SimConfig(duration=30.0))
+    runs = {sw: simulate(_with_switch(s, sw), SimConfig(duration=30.0)) for sw in ("v_hat", "reference")}
     if out_dir:
-        plot_simulation(r, f"{out_dir}/fig5a.png", title="Fig. 5A: fixed target, events in the loop")
-    m = r.metrics
-    print(f"Fig. 5A: amplitude {m['amplitude']:.4f} m (a = {FIG5A['a']}), period {m['period']:.4f} s, "
-          f"orbit error rms {m['orbit_error_rms']:.4f} m, {r.events_total} events, "
-          f"{r.realtime_factor:.1f}x real time")
+        plot_simulation(runs["v_hat"], f"{out_dir}/fig5a.png", title="Fig. 5A: fixed target, events in the loop")
+        plot_simulation(runs["reference"], f"{out_dir}/fig5a_reference_switch.png",
+                        title="Fig. 5A, law switched on the orbit's velocity")
+    for sw, r in runs.items():
+        m = r.metrics
+        print(f"Fig. 5A ({sw} switch): amplitude {m['amplitude']:.4f} m (a = {FIG5A['a']}), centre "
+              f"{m['center']:+.4f} m, period {m['period']:.4f} s, orbit error rms {m['orbit_error_rms']:.4f} m, "
+              f"{r.events_total} events, {r.realtime_factor:.1f}x real time")
+    m, mr = runs["v_hat"].metrics, runs["reference"].metrics
     return [
         numeric_claim("fig5a.amplitude", "the robot settles on the orbit: amplitude a", FIG5A["a"],
-                      m["amplitude"], tol=FIG5A["amplitude_tol"]),
+                      m["amplitude"], tol=FIG5A["amplitude_tol"], explain=_v_hat_switch_explain),
         numeric_claim("fig5a.period", "the robot settles on the orbit: period 2 pi / omega",
                       FIG5A["period"], m["period"], tol=FIG5A["period_tol"]),
+        numeric_claim("fig5a.amplitude_reference_switch",
+                      "amplitude a, law (8) switched on the orbit's velocity", FIG5A["a"], mr["amplitude"],
+                      tol=FIG5A["amplitude_tol"]),
+        numeric_claim("fig5a.period_reference_switch",
+                      "period 2 pi / omega, law (8) switched on the orbit's velocity", FIG5A["period"],
+                      mr["period"], tol=FIG5A["period_tol"]),
     ]
 
 
@@ -278,25 +303,37 @@ def fig5b_claims(out_dir: str | None = None) -> list[Claim]:
     s = paper_setup()
     wide = dataclasses.replace(s, pattern_q=dataclasses.replace(s.pattern_q, u_range=(-2000, 2000)),
                                pattern_l=dataclasses.replace(s.pattern_l, u_range=(-2000, 2000)))
-    r = simulate(wide, SimConfig(duration=60.0, target_switch=20.0, target_offset=FIG5B["offset"]))
-    if out_dir:
-        plot_simulation(r, f"{out_dir}/fig5b.png", title="Fig. 5B: target switched between -0.085 and +0.085 m")
-    centres = []
-    for k in range(3):
-        sel = (r.t > 20 * k + 12) & (r.t < 20 * (k + 1))
-        centres.append(0.5 * (r.x[sel].max() + r.x[sel].min()))
-    print("Fig. 5B: orbit centres in the last 8 s of each 20 s segment:",
-          ", ".join(f"{c:+.3f}" for c in centres), "m (targets +0.085, -0.085, +0.085)")
-    follows = centres[0] - centres[1] > 0.08 and centres[2] - centres[1] > 0.08
-    bias = float(np.mean([centres[0] - 0.085, centres[1] + 0.085, centres[2] - 0.085]))
-    return [_qualitative(
-        "fig5b.follows_target", "the orbit follows the switched target", follows and abs(bias) < 0.02,
-        f"centres {', '.join(f'{c:+.3f}' for c in centres)}",
-        f"the centre moves with the target (jumps {centres[0] - centres[1]:+.3f}, {centres[2] - centres[1]:+.3f} m) "
-        f"but with a mean bias of {bias:+.3f} m: sensing errors act as an acceleration disturbance on "
-        "a loop whose position stiffness is only about delta omega^2 / 2 (the exact peak-to-peak "
-        "gain is 2.4 m per m/s^2 of disturbance, see ebvs-cert certify)" if follows else "the centre does not follow the target",
-    )]
+    claims = []
+    for sw, cid in (("v_hat", "fig5b.follows_target"), ("reference", "fig5b.follows_target_reference_switch")):
+        r = simulate(_with_switch(wide, sw), SimConfig(duration=60.0, target_switch=20.0,
+                                                      target_offset=FIG5B["offset"]))
+        if out_dir:
+            name = "fig5b" if sw == "v_hat" else "fig5b_reference_switch"
+            plot_simulation(r, f"{out_dir}/{name}.png",
+                            title=f"Fig. 5B: target switched between -0.085 and +0.085 m ({sw} switch)")
+        centres = []
+        for k in range(3):
+            sel = (r.t > 20 * k + 12) & (r.t < 20 * (k + 1))
+            centres.append(0.5 * (r.x[sel].max() + r.x[sel].min()))
+        print(f"Fig. 5B ({sw} switch): orbit centres in the last 8 s of each 20 s segment:",
+              ", ".join(f"{c:+.3f}" for c in centres), "m (targets +0.085, -0.085, +0.085)")
+        follows = centres[0] - centres[1] > 0.08 and centres[2] - centres[1] > 0.08
+        bias = float(np.mean([centres[0] - 0.085, centres[1] + 0.085, centres[2] - 0.085]))
+        claims.append(_qualitative(
+            cid, "the orbit follows the switched target" + ("" if sw == "v_hat" else
+                                                           ", law (8) switched on the orbit's velocity"),
+            follows and abs(bias) < 0.02,
+            f"centres {', '.join(f'{c:+.3f}' for c in centres)}",
+            f"the centre moves with the target (jumps {centres[0] - centres[1]:+.3f}, "
+            f"{centres[2] - centres[1]:+.3f} m) but with a mean bias of {bias:+.3f} m: "
+            + ("switched on sign(v_hat), law (8) loses its friction compensation near each reversal "
+               "(see fig5a.amplitude); " if sw == "v_hat" else "")
+            + "sensing errors act as an acceleration disturbance on a loop whose position stiffness is only about "
+            "delta omega^2 / 2 (the exact peak-to-peak gain is 2.4 m per m/s^2 of disturbance, see "
+            "ebvs-cert certify), and 20 s segments are short for its rate of about 0.18/s"
+            if follows else "the centre does not follow the target",
+        ))
+    return claims
 
 
 def simulation_claims(out_dir: str | None = None) -> list[Claim]:

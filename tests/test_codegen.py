@@ -51,6 +51,30 @@ def test_switching_uses_v_hat(paper):
     assert u(t, 0.0, -0.5) == pytest.approx(ff(pb.p1_bwd, pb.p2_bwd, pb.p3_bwd), rel=1e-12)
 
 
+def test_reference_switch_uses_the_orbit_velocity(paper, inputs):
+    """switch = "reference": the constants follow sign(cos(omega t)), whatever v_hat is; the
+    generated C agrees with numpy; an unknown switch is refused."""
+    import dataclasses
+
+    from ebvs_cert.exceptions import ConfigError
+
+    ref = dataclasses.replace(paper, control=dataclasses.replace(paper.control, switch="reference"))
+    u = numpy_law(ref)
+    w, a, K, pl = paper.orbit.omega, paper.orbit.a, paper.control.K, paper.plant
+
+    def law8(t, xv, v, p1, p2, p3):
+        return (p1 * a * w * np.cos(w * t) - a * w * w * np.sin(w * t) + p3
+                - K * (xv * v - a**3 * w**2 * np.sin(w * t) * np.cos(w * t) ** 2)) / p2
+
+    t_fwd, t_bwd = 0.1, np.pi / w  # cos(w t) > 0, < 0
+    for v in (-0.3, 0.3):  # the sign of v_hat no longer matters
+        assert u(t_fwd, 0.01, v) == pytest.approx(law8(t_fwd, 0.01, v, pl.p1_fwd, pl.p2_fwd, pl.p3_fwd), rel=1e-9)
+        assert u(t_bwd, 0.01, v) == pytest.approx(law8(t_bwd, 0.01, v, pl.p1_bwd, pl.p2_bwd, pl.p3_bwd), rel=1e-9)
+    np.testing.assert_allclose(load(ref).batch(*inputs), u(*inputs), rtol=EXACT_TOL, atol=EXACT_TOL)
+    assert load(ref).path != load(paper).path  # a different controller, a different build
+    with pytest.raises(ConfigError, match="switch"):
+        dataclasses.replace(paper.control, switch="sign")
+
 def test_shared_library_matches_numpy(paper, inputs):
     law = load(paper)
     np.testing.assert_allclose(law.batch(*inputs), numpy_law(paper)(*inputs), rtol=EXACT_TOL, atol=EXACT_TOL)

@@ -191,6 +191,25 @@ def test_calibrate_from_recording(paper, tmp_path, capsys):
 
 
 @pytest.mark.slow
+def test_sim_in_the_loop_settles_on_the_orbit(paper):
+    """20 s of camera process + runtime over loopback in real time (law switched on the orbit's
+    velocity): the orbit's amplitude within 10 % of a, its centre near 0, latency reported."""
+    import dataclasses
+
+    from ebvs_cert.simlink import sim_in_the_loop
+
+    s = dataclasses.replace(paper, control=dataclasses.replace(paper.control, switch="reference"))
+    r = sim_in_the_loop(s, duration=20.0)
+    print({k: r[k] for k in ("amplitude", "center", "period", "orbit_error_rms", "latency_us_p50",
+                             "latency_us_p99", "commands_received")})
+    assert r["camera_error"] is None and r["commands_received"] >= 3900
+    assert abs(r["amplitude"] - paper.orbit.a) <= 0.10 * paper.orbit.a
+    assert abs(r["center"]) < 0.02
+    assert abs(r["period"] - paper.orbit.period) <= 0.02 * paper.orbit.period
+    assert 0 < r["latency_us_p50"] <= r["latency_us_p99"]
+
+
+@pytest.mark.slow
 def test_sim_in_the_loop_and_cut_stream(tmp_path):
     from ebvs_cert.simlink import sim_in_the_loop
 

@@ -14,19 +14,51 @@ AMPLITUDE_TOL = 0.10   # issue acceptance: within 10 % of a
 PERIOD_TOL = 0.02      # within 2 % of 1.5 s
 
 
+def with_switch(setup, switch):
+    return dataclasses.replace(setup, control=dataclasses.replace(setup.control, switch=switch))
+
+
 @pytest.fixture(scope="module")
 def event_run(paper):
-    return simulate(paper, SimConfig(duration=30.0))
+    return simulate(with_switch(paper, "reference"), SimConfig(duration=30.0))
 
 
 def test_events_in_loop_settle_on_orbit(paper, event_run):
+    """Law (8) switched on the orbit's velocity: amplitude, period and centre of the orbit."""
     m = event_run.metrics
     assert abs(m["amplitude"] - paper.orbit.a) <= AMPLITUDE_TOL * paper.orbit.a
+    assert abs(m["amplitude"] - paper.orbit.a) <= 0.02 * paper.orbit.a  # in fact within 2 %
+    assert abs(m["center"]) < 0.01 and m["orbit_error_rms"] < 0.01
     assert abs(m["period"] - paper.orbit.period) <= PERIOD_TOL * paper.orbit.period
     assert event_run.events_total > 1_000_000
     d = event_run.to_dict()
-    for key in ("amplitude", "period", "orbit_error_rms", "events_total", "realtime_factor", "final_state"):
+    for key in ("amplitude", "center", "period", "orbit_error_rms", "events_total", "realtime_factor",
+                "final_state"):
         assert key in d
+
+
+def test_paper_switch_on_v_hat_loses_amplitude_and_centre(paper):
+    """The paper's switch on sign(v_hat): after each reversal a pixel needs 2C of contrast
+    before it fires again, v_hat stays near 0 and the friction constant p3 (+1.35 / -1.51) is
+    blended away, so the loop drives less (amplitude about 8-12 % short) and its centre
+    wanders. Characterised here, not claimed to match the paper."""
+    m = simulate(paper, SimConfig(duration=20.0)).metrics
+    assert 0.80 * paper.orbit.a < m["amplitude"] < 0.95 * paper.orbit.a
+    assert abs(m["period"] - paper.orbit.period) <= PERIOD_TOL * paper.orbit.period
+    assert m["orbit_error_rms"] > 0.01
+
+
+def test_orbit_metrics_separates_centre_from_amplitude(paper):
+    from ebvs_cert.sim import orbit_metrics
+
+    a, w = paper.orbit.a, paper.orbit.omega
+    t = np.arange(0, 20, 1e-3)
+    drift = 0.05 * t / 20  # a slowly moving centre
+    m = orbit_metrics(t, drift + a * np.sin(w * t), a * w * np.cos(w * t), a, w)
+    assert m["amplitude"] == pytest.approx(a, rel=1e-2)
+    assert m["center"] == pytest.approx(np.mean(drift[t >= 10]), abs=3e-3)
+    assert m["extent"] > a + 0.01  # the whole tail's half peak-to-peak includes the drift
+    assert m["period"] == pytest.approx(2 * np.pi / w, rel=1e-2)
 
 
 def switched_floquet_rate(setup):
