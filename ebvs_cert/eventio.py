@@ -13,6 +13,7 @@ unwrap them (TIME_HIGH dropping by at least 2^11).
 from __future__ import annotations
 
 import os
+import struct
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -24,8 +25,9 @@ import numpy as np
 from .dvs import EVENT_DTYPE
 from .exceptions import EbvsError
 
-__all__ = ["EventFormatError", "write_evt3", "encode_evt3", "read_header", "RawHeader", "RawReader",
-           "StreamStats", "decode_words", "detect_format", "open_events", "event_info", "SENSOR_SIZES"]
+__all__ = ["EventFormatError", "write_evt3", "encode_evt3", "write_aedat4", "read_header", "RawHeader",
+           "RawReader", "Aedat4Reader", "StreamStats", "decode_words", "detect_format", "open_events",
+           "event_info", "SENSOR_SIZES"]
 
 
 class EventFormatError(EbvsError, ValueError):
@@ -469,13 +471,111 @@ def _read_hdf5(path: str, chunk: int = 1 << 20) -> Iterator[np.ndarray]:
             yield _from_columns({k: g[names[k]][i:i + chunk] for k in "txyp"})
 
 
+# ------------------------------------------------------------------------------ AEDAT 4
+AEDAT4_MAGIC = b"#!AER-DAT4.0\r\n"
+
+
+def _aedat4_ioheader(width: int, height: int) -> bytes:
+    """The IOHeader flatbuffer (no compression, no data table) with one event stream 0."""
+    xml = ('<dv version="2.0"><node name="outInfo" path="/mainloop/Recorder/outInfo/">'
+           '<node name="0" path="/mainloop/Recorder/outInfo/0/">'
+           '<attr key="compression" type="string">NONE</attr>'
+           '<attr key="originalOutputName" type="string">events</attr>'
+           '<attr key="typeIdentifier" type="string">EVTS</attr>'
+           '<node name="info" path="/mainloop/Recorder/outInfo/0/info/">'
+           f'<attr key="sizeX" type="int">{width}</attr><attr key="sizeY" type="int">{height}</attr>'
+           '<attr key="source" type="string">ebvs_cert</attr></node></node></node></dv>').encode()
+    # root offset, "IOHE", vtable (size 10, table 20, fields at 4, 8, 16), table at 24:
+    # soffset to the vtable, compression (int32 NONE), file_data_position (int64 -1), string offset
+    head = struct.pack("<I4sHHHHH6xiiqI", 24, b"IOHE", 10, 20, 4, 8, 16, 16, 0, -1, 4)
+    body = struct.pack("<I", len(xml)) + xml + b"\0"
+    return head + body + b"\0" * (-len(body) % 4)
+
+
+def _aedat4_event_packet(events: np.ndarray) -> bytes:
+    """A size-prefixed EventPacket flatbuffer ("EVTS"): structs {t int64, x int16, y int16,
+    on bool} of 16 bytes, the vector 8-aligned within the packet."""
+    el = np.zeros(len(events), np.dtype([("t", "<i8"), ("x", "<i2"), ("y", "<i2"), ("on", "u1"), ("pad", "V3")]))
+    el["t"], el["x"], el["y"], el["on"] = events["t"], events["x"], events["y"], events["p"] > 0
+    # root offset (table at 20), "EVTS", vtable (size 6, table 8, field at 4), table: soffset 8,
+    # vector offset (vector at 28: length, then the elements at 32)
+    rest = struct.pack("<I4sHHH2xiII", 16, b"EVTS", 6, 8, 4, 8, 4, len(el)) + el.tobytes()
+    return struct.pack("<I", len(rest)) + rest
+
+
+def write_aedat4(path: str | Path, events: np.ndarray, width: int = 1280, height: int = 720,
+                 packet_events: int = 4096) -> int:
+    """Write events to an uncompressed AEDAT 4 file (one polarity stream); returns its size."""
+    if len(events) and (int(events["x"].max()) >= width or int(events["y"].max()) >= height):
+        raise EventFormatError(f"events outside the {width}x{height} sensor")
+    hdr = _aedat4_ioheader(width, height)
+    with open(path, "wb") as fh:
+        n = fh.write(AEDAT4_MAGIC + struct.pack("<I", len(hdr)) + hdr)
+        for i in range(0, len(events), packet_events):
+            pkt = _aedat4_event_packet(events[i:i + packet_events])
+            n += fh.write(struct.pack("<II", 0, len(pkt)) + pkt)
+    return n
+
+
+class Aedat4Reader:
+    """AEDAT 4 (iniVation DV) files through the ``aedat`` package (extra ``aedat``): packet by
+    packet, so memory stays bounded; events of the first polarity stream."""
+
+    format = "aedat4"
+
+    def __init__(self, path: str | os.PathLike, width: int | None = None, height: int | None = None):
+        try:
+            import aedat
+        except ImportError as exc:
+            raise EventFormatError("reading AEDAT 4 needs the aedat package: pip install 'ebvs_cert[aedat]'") from exc
+        self.path = os.fspath(path)
+        try:
+            self._decoder = aedat.Decoder(self.path)
+            streams = self._decoder.id_to_stream()
+        except Exception as exc:  # the decoder's own parse errors
+            raise EventFormatError(f"{self.path}: not a readable AEDAT 4 file: {exc}") from exc
+        ids = sorted(k for k, v in streams.items() if v.get("type") == "events")
+        if not ids:
+            raise EventFormatError(f"{self.path}: AEDAT 4 file without an event stream")
+        self.stream_id = ids[0]
+        info = streams[self.stream_id]
+        self.width = width or info.get("width") or None
+        self.height = height or info.get("height") or None
+        self.stats = StreamStats()
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        import aedat
+
+        self.stats = StreamStats()
+        dec = self._decoder if self._decoder is not None else aedat.Decoder(self.path)
+        self._decoder = None  # a decoder is read once; a second pass opens the file again
+        while True:
+            try:
+                packet = next(dec)
+            except StopIteration:
+                return
+            except Exception as exc:
+                raise EventFormatError(f"{self.path}: corrupt AEDAT 4 packet: {exc}") from exc
+            if packet.get("stream_id") != self.stream_id or "events" not in packet:
+                continue
+            e = packet["events"]
+            ev = np.empty(len(e), EVENT_DTYPE)
+            ev["t"], ev["x"], ev["y"] = e["t"], e["x"], e["y"]
+            ev["p"] = np.where(e["on"], 1, -1)
+            self.stats.events += len(ev)
+            yield ev
+
+
 def detect_format(path: str | os.PathLike) -> str:
-    """'evt3', 'evt2', 'evt21', 'dat', 'csv', 'npy', 'npz' or 'hdf5' from the content (header first)."""
+    """'evt3', 'evt2', 'evt21', 'dat', 'csv', 'npy', 'npz', 'hdf5' or 'aedat4' from the content
+    (header first)."""
     p = os.fspath(path)
     if not os.path.isfile(p):
         raise EventFormatError(f"no such file: {p}")
     with open(p, "rb") as fh:
-        head = fh.read(8)
+        head = fh.read(len(AEDAT4_MAGIC))
+        if head == AEDAT4_MAGIC:
+            return "aedat4"
         if head.startswith(b"\x89HDF"):
             return "hdf5"
         if head.startswith(b"\x93NUMPY"):
@@ -493,7 +593,7 @@ def detect_format(path: str | os.PathLike) -> str:
         return "csv"
     raise EventFormatError(
         f"{p}: unknown event format (no RAW/DAT header, not HDF5/NPY/NPZ, not .csv); "
-        "supported: EVT 3.0, EVT 2.0, EVT 2.1, DAT, CSV, HDF5, NPY, NPZ"
+        "supported: EVT 3.0, EVT 2.0, EVT 2.1, DAT, CSV, HDF5, NPY, NPZ, AEDAT 4"
     )
 
 
@@ -502,6 +602,8 @@ def open_events(path: str | os.PathLike, chunk_bytes: int = CHUNK_BYTES, **kw):
     fmt = detect_format(path)
     if fmt in ("evt3", "evt2", "evt21"):
         return RawReader(path, chunk_bytes=chunk_bytes, **kw)
+    if fmt == "aedat4":
+        return Aedat4Reader(path, **{k: v for k, v in kw.items() if k in ("width", "height")})
     return _GenericReader(os.fspath(path), fmt, **kw)
 
 

@@ -9,7 +9,14 @@ from hypothesis import strategies as st
 
 from ebvs_cert.counting import KernelBox, count_arrays_numpy, count_file
 from ebvs_cert.dvs import EVENT_DTYPE
-from ebvs_cert.eventio import EventFormatError, detect_format, event_info, open_events, write_evt3
+from ebvs_cert.eventio import (
+    EventFormatError,
+    detect_format,
+    event_info,
+    open_events,
+    write_aedat4,
+    write_evt3,
+)
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 EVT3 = DATA / "evt3_sample.raw"
@@ -189,3 +196,54 @@ def test_dat_reader(tmp_path):
     np.testing.assert_array_equal(ev["t"], t)
     np.testing.assert_array_equal(ev["x"], x)
     np.testing.assert_array_equal(ev["p"], np.where(p, 1, -1))
+
+
+def test_aedat4_roundtrip_through_the_aedat_package(tmp_path):
+    """Our AEDAT 4 writer, read back by the aedat package (which verifies the flatbuffers):
+    every event, the sensor size, info and counts as for the same events in EVT 3.0."""
+    pytest.importorskip("aedat")
+    rng = np.random.default_rng(3)
+    n = 20_000
+    ev = np.zeros(n, EVENT_DTYPE)
+    ev["t"] = np.sort(rng.integers(0, 2_000_000, n)) + 7_000_000
+    ev["x"], ev["y"] = rng.integers(0, 640, n), rng.integers(0, 480, n)
+    ev["p"] = np.where(rng.random(n) < 0.4, 1, -1)
+    f = tmp_path / "e.aedat4"
+    write_aedat4(f, ev, 640, 480, packet_events=3000)
+    assert detect_format(f) == "aedat4"
+    r = open_events(f)
+    assert (r.width, r.height) == (640, 480)
+    got = np.concatenate(list(r))
+    for k in ("t", "x", "y", "p"):
+        np.testing.assert_array_equal(got[k], ev[k])
+    info = event_info(f)
+    assert (info["format"], info["events"], info["positive"]) == ("aedat4", n, int((ev["p"] > 0).sum()))
+    kernels = [KernelBox(100, 100, 200, 200), KernelBox(0, 0, 640, 480)]
+    want, _ = count_arrays_numpy(ev, kernels, 1000)
+    for method in ("compiled", "numpy"):
+        np.testing.assert_array_equal(count_file(f, kernels, 1000, method=method).net, want)
+
+
+def test_aedat4_bad_files(tmp_path, monkeypatch):
+    pytest.importorskip("aedat")
+    ev = np.zeros(100, EVENT_DTYPE)
+    ev["t"] = np.arange(100)
+    f = tmp_path / "e.aedat4"
+    write_aedat4(f, ev, 64, 64, packet_events=40)
+    cut = tmp_path / "cut.aedat4"
+    cut.write_bytes(f.read_bytes()[:-30])  # the last packet truncated
+    with pytest.raises(EventFormatError, match="corrupt AEDAT 4 packet"):
+        list(open_events(cut))
+    head = tmp_path / "head.aedat4"
+    head.write_bytes(f.read_bytes()[:40])  # the header itself truncated
+    with pytest.raises(EventFormatError, match="not a readable AEDAT 4"):
+        open_events(head)
+    bad = ev.copy()
+    bad["x"][5] = 70
+    with pytest.raises(EventFormatError, match="outside"):
+        write_aedat4(tmp_path / "x.aedat4", bad, 64, 64)
+    import sys
+
+    monkeypatch.setitem(sys.modules, "aedat", None)
+    with pytest.raises(EventFormatError, match="pip install"):
+        open_events(f)
