@@ -111,11 +111,15 @@ class SerialActuator(NullActuator):
 
 
 class QCarActuator(NullActuator):
-    """The Quanser QCar through the PAL library (``pal.products.qcar``), imported lazily."""
+    """The Quanser QCar through the PAL library (``pal.products.qcar``), imported lazily.
+
+    The car is opened at the loop's rate (``QCar(readMode=1, frequency=1 / dt)``); each
+    command writes the duty cycle as throttle with zero steering, a safe stop writes 0, and
+    closing writes 0 before terminating the car's I/O."""
 
     name = "qcar"
 
-    def __init__(self) -> None:
+    def __init__(self, dt: float = 0.005) -> None:
         super().__init__()
         try:
             from pal.products.qcar import QCar  # type: ignore[import-not-found]
@@ -124,15 +128,18 @@ class QCarActuator(NullActuator):
                 "the QCar actuator needs Quanser's PAL library (pal.products.qcar), which is not "
                 "installed; install Quanser's QCar software on the car, or use udp://, serial: or sim"
             ) from exc
-        self.car = QCar()
+        self.car = QCar(readMode=1, frequency=int(round(1.0 / dt)))
 
     def send(self, seq: int, t_us: int, u: float, flags: int = 0) -> None:
-        pack_command(seq, t_us, u, flags)
-        self.car.write(throttle=float(u), steering=0.0)
+        pack_command(seq, t_us, u, flags)  # the same checks as the wire packet (finite, in range)
+        self.car.write(throttle=0.0 if flags & FLAG_SAFE_STOP else float(u), steering=0.0)
         self.sent += 1
 
     def close(self) -> None:
-        self.car.terminate()
+        try:
+            self.car.write(throttle=0.0, steering=0.0)
+        finally:
+            self.car.terminate()
 
 
 @dataclass
@@ -176,7 +183,7 @@ def open_actuator(spec: str, setup=None, dt: float = 0.005):
     if spec.startswith("serial:"):
         return SerialActuator(spec[7:])
     if spec == "qcar":
-        return QCarActuator()
+        return QCarActuator(dt)
     if spec == "sim":
         return SimActuator(setup, dt)
     if spec == "null":

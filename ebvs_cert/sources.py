@@ -20,7 +20,8 @@ import numpy as np
 from .dvs import EVENT_DTYPE
 from .eventio import EventFormatError, decode_words, open_events
 
-__all__ = ["open_source", "UdpEvt3Source", "udp_evt3_source", "evk4_source", "metavision_source"]
+__all__ = ["open_source", "UdpEvt3Source", "Evk4Source", "MetavisionSource", "udp_evt3_source", "evk4_source",
+           "metavision_source"]
 
 
 class UdpEvt3Source:
@@ -83,36 +84,82 @@ def udp_evt3_source(host: str, port: int, width: int = 1280, height: int = 720,
     return UdpEvt3Source(host, port, width, height, idle_timeout)
 
 
-def evk4_source(serial: str | None = None) -> Iterator[np.ndarray]:
-    """Live events of an EVK4 through neuromorphic-drivers."""
-    try:
-        import neuromorphic_drivers as nd  # type: ignore[import-not-found]
-    except ImportError as exc:
-        raise EventFormatError(
-            "live EVK4 input needs neuromorphic-drivers: pip install neuromorphic_drivers"
-        ) from exc
-    with nd.open(serial=serial) as device:  # pragma: no cover - needs the camera
-        for _status, packet in device:
-            # older releases give a dict with "dvs_events", newer ones packet.polarity_events
-            ev = packet.get("dvs_events") if isinstance(packet, dict) else getattr(packet, "polarity_events", None)
-            if ev is None or not len(ev):
-                continue
-            out = np.empty(len(ev), EVENT_DTYPE)
-            out["t"], out["x"], out["y"] = ev["t"], ev["x"], ev["y"]
-            out["p"] = np.where(ev["on"], 1, -1)
-            yield out
+def _polarity_chunk(ev, on_field: str) -> np.ndarray:
+    out = np.empty(len(ev), EVENT_DTYPE)
+    out["t"], out["x"], out["y"] = ev["t"], ev["x"], ev["y"]
+    out["p"] = np.where(np.asarray(ev[on_field]) > 0, 1, -1)
+    return out
 
 
-def metavision_source() -> Iterator[np.ndarray]:
-    """Live events through the Metavision SDK, when it is installed."""
-    try:
-        from metavision_core.event_io import EventsIterator  # type: ignore[import-not-found]
-    except ImportError as exc:
-        raise EventFormatError("the Metavision SDK is not importable (it is not on PyPI)") from exc
-    for ev in EventsIterator(input_path="", delta_t=1000):  # pragma: no cover - needs the SDK
-        out = np.empty(len(ev), EVENT_DTYPE)
-        out["t"], out["x"], out["y"], out["p"] = ev["t"], ev["x"], ev["y"], np.where(ev["p"] > 0, 1, -1)
-        yield out
+class Evk4Source:
+    """Live events of a Prophesee EVK4 through ``neuromorphic-drivers`` (imported on creation,
+    the camera opened on iteration). Packets of both API generations are read: a dict with
+    ``"dvs_events"`` (older releases) or ``packet.polarity_events`` (newer); fields t, x, y, on.
+    The sensor size comes from ``device.properties()``."""
+
+    live = True  # the end of a live stream is silence: the runtime stops the car
+    idle_timeout = 0.2
+
+    def __init__(self, serial: str | None = None, width: int = 1280, height: int = 720) -> None:
+        try:
+            import neuromorphic_drivers as nd  # type: ignore[import-not-found]
+        except ImportError as exc:
+            raise EventFormatError(
+                "live EVK4 input needs neuromorphic-drivers: pip install neuromorphic_drivers"
+            ) from exc
+        self._nd, self.serial = nd, serial
+        self.width, self.height = width, height
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        with self._nd.open(serial=self.serial) as device:
+            props = getattr(device, "properties", None)
+            if callable(props):
+                p = props()
+                self.width = int(getattr(p, "width", self.width))
+                self.height = int(getattr(p, "height", self.height))
+            for _status, packet in device:
+                if packet is None:
+                    continue
+                if isinstance(packet, dict):
+                    ev = packet.get("dvs_events")
+                else:
+                    ev = getattr(packet, "polarity_events", None)
+                if ev is None or not len(ev):
+                    continue
+                yield _polarity_chunk(ev, "on")
+
+
+def evk4_source(serial: str | None = None) -> Evk4Source:
+    return Evk4Source(serial)
+
+
+class MetavisionSource:
+    """Live events through the Metavision SDK's ``EventsIterator`` (the first camera found),
+    in 1 ms slices; fields t, x, y, p. Imported on creation."""
+
+    live = True
+    idle_timeout = 0.2
+
+    def __init__(self, delta_t_us: int = 1000, width: int = 1280, height: int = 720) -> None:
+        try:
+            from metavision_core.event_io import EventsIterator  # type: ignore[import-not-found]
+        except ImportError as exc:
+            raise EventFormatError("the Metavision SDK is not importable (it is not on PyPI)") from exc
+        self._iterator, self.delta_t_us = EventsIterator, delta_t_us
+        self.width, self.height = width, height
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        it = self._iterator(input_path="", delta_t=self.delta_t_us)
+        size = getattr(it, "get_size", None)
+        if callable(size):
+            self.height, self.width = (int(v) for v in size())
+        for ev in it:
+            if len(ev):
+                yield _polarity_chunk(ev, "p")
+
+
+def metavision_source() -> MetavisionSource:
+    return MetavisionSource()
 
 
 def open_source(spec: str, width: int = 1280, height: int = 720, chunk_bytes: int = 1 << 12,
@@ -124,7 +171,7 @@ def open_source(spec: str, width: int = 1280, height: int = 720, chunk_bytes: in
             raise EventFormatError(f"event source must be udp://HOST:PORT, got {spec!r}")
         return udp_evt3_source(host, int(port), width, height, idle_timeout=idle_timeout)
     if spec == "evk4":
-        return evk4_source()
+        return Evk4Source(width=width, height=height)
     if spec == "metavision":
-        return metavision_source()
+        return MetavisionSource(width=width, height=height)
     return open_events(spec, chunk_bytes=chunk_bytes)
