@@ -776,74 +776,116 @@ def _pread_words(fd: int, buf: np.ndarray, offset: int) -> tuple[np.ndarray, int
     return view, got
 
 
-# Share of the file the first thread counts when two do: the second one also runs
-# _evt3_advance over that share (about a quarter of the cost of counting it) before
-# counting the rest, so both finish together near 0.58.
-_SPLIT = 0.58
+class _Cut:
+    """Where the second thread of the EVT 3.0 pass takes over, decided while both run: the
+    second thread, advancing the decoder state without decoding, cuts at the first chunk
+    boundary x with x - p1 >= end - x (p1: the end of the chunk the first thread counts),
+    so that both have as much left to count. It adapts to the data and to a core slowed by
+    the rest of the machine."""
+
+    def __init__(self, start: int, end: int) -> None:
+        self.lock = threading.Lock()
+        self.at = end        # the first thread counts [start, at)
+        self.claimed = start  # end of the chunk the first thread is counting
+        self.end = end
+
+    def claim(self, pos: int, step: int) -> bool:
+        """The first thread may count the chunk at ``pos``."""
+        with self.lock:
+            if pos >= self.at:
+                return False
+            self.claimed = pos + step
+            return True
+
+    def offer(self, x: int) -> bool:
+        """The second thread, its state advanced to ``x``: cut there if that balances."""
+        with self.lock:
+            if x >= self.claimed and 2 * x >= self.end + self.claimed and x < self.end:
+                self.at = x
+                return True
+            return False
 
 
 def _run_fused_evt3(reader: RawReader, lut, window_us, t0_us, nk, threads):
-    """EVT 3.0 files. With two threads the file is cut in two: the first thread counts the
-    first part; the second derives the state at the cut with :func:`_evt3_advance` (no
-    decoding) and counts the rest. Results do not depend on the number of threads."""
+    """EVT 3.0 files. With two threads the file is cut in two (see :class:`_Cut`): the first
+    thread counts the first part; the second derives the state at the cut with
+    :func:`_evt3_advance` (no decoding) and counts the rest. Results do not depend on the
+    number of threads: the state the first thread decodes up to the cut is checked against
+    the derived one."""
     tb = _Evt3Tables.build(lut)
     lanes = [_Evt3Lane(nk, t0_us, window_us, reader, lut, tb) for _ in range(2)]
     step = reader.chunk_bytes - reader.chunk_bytes % 2
     start = reader.header.size
     end = os.path.getsize(reader.path)
-    n_chunks = -(-(end - start) // step)
-    cut = start + int(n_chunks * _SPLIT) * step if threads > 1 and n_chunks >= 4 else end
+    two = threads > 1 and end - start >= 4 * step
+    cut = _Cut(start, end)
     fd = os.open(reader.path, os.O_RDONLY)
     t0_known = threading.Event()
     trailing = [0]
 
-    def scan(lane, st, lo, hi, count=True):
+    def read(buf, pos):
+        words, got = _pread_words(fd, buf[: (min(step, end - pos) + 1) // 2], pos)
+        if pos + got >= end:
+            trailing[0] = got % 2
+        return words, got
+
+    def first(st):
         buf = np.empty(step // 2, np.uint16)
-        nxt = np.zeros(8, np.int64)
-        events, pos = 0, lo
-        while pos < hi:
-            words, got = _pread_words(fd, buf[: (min(step, hi - pos) + 1) // 2], pos)
+        events, pos = 0, start
+        while cut.claim(pos, step):
+            words, got = read(buf, pos)
             if got == 0:
                 break
             pos += got
-            if pos >= end:
-                trailing[0] = got % 2
-            if count:
-                events += lane.run(words, st)
-                if lane.cs[1]:
-                    t0_known.set()
-            else:
-                _evt3_advance(words, st, nxt)
-                nxt[7] = st[7]
-                st[:] = nxt
+            events += lanes[0].run(words, st)
+            if lanes[0].cs[1]:
+                t0_known.set()
         return events
 
     def second():
-        st = np.zeros(8, np.int64)
-        scan(None, st, start, cut, count=False)
+        buf = np.empty(step // 2, np.uint16)
+        st, nxt = np.zeros(8, np.int64), np.zeros(8, np.int64)
+        pos = start
+        while not cut.offer(pos):
+            words, got = read(buf, pos)
+            if got == 0:
+                return None  # no cut: the first thread counts everything
+            pos += got
+            _evt3_advance(words, st, nxt)
+            nxt[7] = st[7]
+            st[:] = nxt
         at_cut = st.copy()
         t0_known.wait()
         if lanes[0].cs[1]:
             lanes[1].cs[0], lanes[1].cs[1] = lanes[0].cs[0], 1
-        return at_cut, st, scan(lanes[1], st, cut, end)
+        events = 0
+        while pos < end:
+            words, got = read(buf, pos)
+            if got == 0:
+                break
+            pos += got
+            events += lanes[1].run(words, st)
+        return at_cut, st, events
 
     st = np.zeros(8, np.int64)
     try:
-        if cut < end:
+        if two:
             with ThreadPoolExecutor(1) as pool:
                 fut = pool.submit(second)
                 try:
-                    events = scan(lanes[0], st, start, cut)
+                    events = first(st)
                 finally:
                     t0_known.set()  # no event in the first part: the second thread finds t0
-                at_cut, st2, n2 = fut.result()
-            if not np.array_equal(at_cut[:7], st[:7]):
-                raise EbvsError(f"internal error: EVT 3.0 state derived {at_cut[:7]} != decoded {st[:7]}")
-            events += n2
-            st2[7] += st[7]
-            st = st2
+                res = fut.result()
+            if res is not None:
+                at_cut, st2, n2 = res
+                if not np.array_equal(at_cut[:7], st[:7]):
+                    raise EbvsError(f"internal error: EVT 3.0 state derived {at_cut[:7]} != decoded {st[:7]}")
+                events += n2
+                st2[7] += st[7]
+                st = st2
         else:
-            events = scan(lanes[0], st, start, end)
+            events = first(st)
     finally:
         os.close(fd)
     reader.stats.trailing_bytes = trailing[0]
