@@ -59,7 +59,7 @@ def make_stream(path: Path, repeat: int) -> int:
     return len(ev)
 
 
-ROUNDS = 5
+ROUNDS = 7
 
 
 def camera_stream(path: Path, repeat: int) -> int:
