@@ -28,8 +28,6 @@ from typing import Any
 
 import numba
 import numpy as np
-from llvmlite import ir
-from numba.extending import intrinsic
 
 from .eventio import EventFormatError, RawReader, open_events
 from .exceptions import EbvsError
@@ -269,15 +267,6 @@ _LANE_BAD = np.int64(1) << 48
 _ROW_PLAIN, _ROW_BAD = 0, 2048  # offsets in the code table: a row without kernels, a bad row
 _CODE_BAD = 0x80
 _ADDR_X_LANES = 0x2 << 9  # offset of EVT_ADDR_X in the increment table: (type << 1 | pol) << 8
-
-
-@intrinsic
-def _opaque(typingctx, x):
-    """``x`` unchanged, hidden from the optimiser (a barrier for it, no instruction)."""
-    def codegen(context, builder, signature, args):
-        lt = context.get_value_type(signature.args[0])
-        return builder.asm(ir.FunctionType(lt, [lt]), "", "=r,0", [args[0]], side_effect=False)
-    return x(x), codegen
 
 
 @dataclass(frozen=True)
@@ -973,7 +962,7 @@ def count_file(path: str | os.PathLike, kernels: Iterable[KernelBox], window_us:
 
     ``method``: "fused" (decode and count in one compiled pass, RAW EVT 3.0 / 2.0), "compiled"
     (decode, then the compiled counter) or "numpy" (decode, then masks and bincount).
-    ``threads``: the fused EVT 3.0 pass counts pairs of chunks on two threads (default: two
+    ``threads``: the fused EVT 3.0 pass splits the file between two threads (default: two
     where the machine has them); the results do not depend on it.
     """
     kernels = tuple(kernels)
