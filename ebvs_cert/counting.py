@@ -632,7 +632,11 @@ def evt3_stream_count(words, st, width, height, lut, base, W, counts, totals, nk
     ``now`` is a lower bound of the stream time: after EVT_TIME_HIGH alone the low part is
     taken as 0 (the decoder keeps the old low part for events, as OpenEB does, which can run
     ahead of the true time until the next EVT_TIME_LOW). The caller sizes ``counts`` from
-    :func:`_evt3_time_span`."""
+    :func:`_evt3_time_span`.
+
+    The time, hence the window, the before-base test and the gap, changes only with the time
+    words: an event compares its time with the last event's (equal for most), and the
+    window's total is kept in a register until the window changes."""
     th, tl, y, bx, pol, loops, have, bad = st[0], st[1], st[2], st[3], st[4], st[5], st[6], st[7]
     n, before, last_t, max_gap, gap_start, have_last, now = info[0], info[1], info[2], info[3], info[4], info[5], info[6]
     flat = lut.ravel()
@@ -640,8 +644,10 @@ def evt3_stream_count(words, st, width, height, lut, base, W, counts, totals, nk
     roff = y * width if yok else 0
     t = (loops << 24) | (th << 12) | tl
     win = (t - base) // W
+    early = t < base
     cap = counts.shape[0]
     wmax = 0
+    tot = 0  # events of window ``win`` not yet added to ``totals``
     for i in range(words.shape[0]):
         w = np.int64(words[i])
         typ = w >> 12
@@ -660,19 +666,18 @@ def evt3_stream_count(words, st, width, height, lut, base, W, counts, totals, nk
                     bad += 1
                     continue
                 n += 1
-                if have_last:
-                    g = t - last_t
-                    if g > max_gap:
-                        max_gap, gap_start = g, last_t
-                last_t, have_last = t, 1
-                if t < base:
+                if t != last_t or not have_last:
+                    if have_last and t - last_t > max_gap:
+                        max_gap, gap_start = t - last_t, last_t
+                    last_t, have_last = t, 1
+                if early:
                     before += 1
                     continue
                 if win >= cap:
                     return -1
                 if win > wmax:
                     wmax = win
-                totals[win] += 1
+                tot += 1
                 m = flat[roff + x]
                 if m != 0:
                     _add_bits(counts, win, m, 1 if pp else -1, nk)
@@ -691,7 +696,13 @@ def evt3_stream_count(words, st, width, height, lut, base, W, counts, totals, nk
                 th = nth
                 have = 1
             t = (loops << 24) | (th << 12) | tl
-            win = (t - base) // W
+            nw = (t - base) // W
+            if nw != win:
+                if tot:
+                    totals[win] += tot
+                    tot = 0
+                win = nw
+            early = t < base
             lower = t if typ == 0x6 else (loops << 24) | (th << 12)
             if lower > now:
                 now = lower
@@ -702,6 +713,8 @@ def evt3_stream_count(words, st, width, height, lut, base, W, counts, totals, nk
             pass
         else:
             bad += 1
+    if tot:
+        totals[win] += tot
     st[0], st[1], st[2], st[3], st[4], st[5], st[6], st[7] = th, tl, y, bx, pol, loops, have, bad
     info[0], info[1], info[2], info[3], info[4], info[5], info[6] = (n, before, last_t, max_gap, gap_start,
                                                                     have_last, now)
