@@ -292,7 +292,6 @@ def run(source: Iterable[np.ndarray], actuator, setup: Setup | None = None, cfg:
     writer = csv.writer(fh) if fh else None
     if writer:
         writer.writerow(LOG_FIELDS)
-    wall0 = time.perf_counter()
     t_first: int | None = None
     ref_ns = [time.perf_counter_ns()]
 
@@ -336,8 +335,9 @@ def run(source: Iterable[np.ndarray], actuator, setup: Setup | None = None, cfg:
 
     gc_was = gc.isenabled()
     if cfg.gc_off:
-        gc.collect()
+        gc.collect()  # before the clock starts: a collection takes tens of ms
         gc.disable()
+    wall0 = time.perf_counter()
     try:
         # RAW EVT 3.0 (files and the UDP stream): decode and count in one compiled pass
         fused = getattr(source, "format", None) == "evt3" and hasattr(source, "word_chunks")
