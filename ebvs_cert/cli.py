@@ -13,6 +13,7 @@ import json
 import math
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -69,6 +70,8 @@ def _cmd_paper_check(args: argparse.Namespace) -> int:
 
     claims = all_claims()
     if args.simulation:
+        if args.out:
+            Path(args.out).mkdir(parents=True, exist_ok=True)
         buf = io.StringIO()
         with contextlib.redirect_stdout(buf) if args.json else contextlib.nullcontext():
             claims += simulation_claims(out_dir=args.out)

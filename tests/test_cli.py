@@ -26,6 +26,18 @@ def test_paper_check_json(capsys):
     assert all(c["status"] in {"match", "differs"} for c in data["claims"])
 
 
+def test_paper_check_simulation_creates_the_figure_directory(tmp_path, monkeypatch, capsys):
+    """--out may name a directory that does not exist yet (the experiments themselves are
+    replaced by a stub here; paper_checks/check_fig5a.py and friends run them)."""
+    import paper_checks.claims as pc
+
+    seen = []
+    monkeypatch.setattr(pc, "simulation_claims", lambda out_dir=None: seen.append(out_dir) or [])
+    out = tmp_path / "new" / "figs"
+    assert main(["paper-check", "--simulation", "--out", str(out), "--json"]) == 0
+    assert out.is_dir() and seen == [str(out)]
+    capsys.readouterr()
+
 def test_estimator_quadratic_prints_Cq_form(capsys):
     rc = main(["estimator", "--profile", "-u**2/(2*sigma**2)"])
     out = capsys.readouterr().out
