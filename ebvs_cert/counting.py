@@ -168,53 +168,37 @@ def _evt3_count_general(words, start, until_ready, st, width, height, lut, W, co
     for i in range(start, words.shape[0]):
         w = np.int64(words[i])
         typ = w >> 12
-        if typ == 0x2:  # EVT_ADDR_X: the most frequent word
-            x = w & 0x7FF
-            if have and yok and x < width:
+        if typ == 0x2 or typ == 0x4 or typ == 0x5:  # EVT_ADDR_X (one event) or VECT_12 / VECT_8
+            if typ == 0x2:
+                nb, msk, x0, pp = 1, 1, w & 0x7FF, (w >> 11) & 1
+            else:
+                nb = 12 if typ == 0x4 else 8
+                msk, x0, pp = w & (0xFFF if nb == 12 else 0xFF), bx, pol
+                bx += nb
+            for b in range(nb):
+                if not (msk >> b) & 1:
+                    continue
+                x = x0 + b
+                if not (have and yok and x < width):
+                    bad += 1
+                    continue
                 n += 1
                 if not have_t0:
                     t0, have_t0, win, early = t, 1, 0, False
                 if early:
                     before += 1
-                else:
-                    m = flat[roff + x]
-                    if m != 0:
-                        if win >= cap:
-                            overflow = True
-                            break
-                        _add_bits(counts, win, m, 1 if (w >> 11) & 1 else -1, nk)
-                        inside += 1
-                        if win > wmax:
-                            wmax = win
-            else:
-                bad += 1
-        elif typ == 0x4 or typ == 0x5:  # VECT_12 / VECT_8
-            nb = 12 if typ == 0x4 else 8
-            msk = w & (0xFFF if nb == 12 else 0xFF)
-            for b in range(nb):
-                if (msk >> b) & 1:
-                    x = bx + b
-                    if have and yok and x < width:
-                        n += 1
-                        if not have_t0:
-                            t0, have_t0, win, early = t, 1, 0, False
-                        if early:
-                            before += 1
-                        else:
-                            m = flat[roff + x]
-                            if m != 0:
-                                if win >= cap:
-                                    overflow = True
-                                    break
-                                _add_bits(counts, win, m, 1 if pol else -1, nk)
-                                inside += 1
-                                if win > wmax:
-                                    wmax = win
-                    else:
-                        bad += 1
+                    continue
+                m = flat[roff + x]
+                if m != 0:
+                    if win >= cap:
+                        overflow = True
+                        break
+                    _add_bits(counts, win, m, 1 if pp else -1, nk)
+                    inside += 1
+                    if win > wmax:
+                        wmax = win
             if overflow:
                 break
-            bx += nb
         elif typ == 0x0:  # EVT_ADDR_Y
             y = w & 0x7FF
             yok = y < height
