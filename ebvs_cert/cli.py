@@ -48,6 +48,14 @@ def _print_json(obj: Any) -> None:
     print(json.dumps(_jsonable(obj), indent=2))
 
 
+def _report(args: argparse.Namespace, title: str, out: dict) -> None:
+    """``out`` as JSON with ``--json``, else as a table."""
+    if args.json:
+        _print_json(out)
+    else:
+        _print_table(title, out)
+
+
 def _print_table(title: str, rows: dict[str, Any], indent: int = 0) -> None:
     if title:
         print(" " * indent + title)
@@ -332,10 +340,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         out["events_out"] = args.events_out
         out["events_out_bytes"] = write_evt3(args.events_out, res.events, setup.camera.width,
                                              setup.camera.height)
-    if args.json:
-        _print_json(out)
-    else:
-        _print_table("closed-loop simulation", out)
+    _report(args, "closed-loop simulation", out)
     return 0
 
 
@@ -344,10 +349,7 @@ def _cmd_events_info(args: argparse.Namespace) -> int:
     from .eventio import event_info
 
     info = event_info(args.file)
-    if args.json:
-        _print_json(info)
-    else:
-        _print_table(args.file, info)
+    _report(args, args.file, info)
     return 0
 
 
@@ -389,10 +391,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = summary.to_dict()
     if hasattr(act, "history") and act.history:
         out["final_state"] = {"x": act.history[-1][2], "v": act.history[-1][3]}
-    if args.json:
-        _print_json(out)
-    else:
-        _print_table("runtime", out)
+    _report(args, "runtime", out)
     return 0
 
 
@@ -416,10 +415,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         text += f"[control]\nalpha_q = {aq!r}\nalpha_l = {al!r}\n"
         Path(args.out).write_text(text)
         out["written"] = args.out
-    if args.json:
-        _print_json(out)
-    else:
-        _print_table("calibration", out)
+    _report(args, "calibration", out)
     return 0
 
 
@@ -429,10 +425,7 @@ def _cmd_sil(args: argparse.Namespace) -> int:
     setup = _law_setup(args)
     r = sim_in_the_loop(setup, duration=args.duration, log_path=args.log,
                         silence_after=args.cut_after)
-    if args.json:
-        _print_json(r)
-    else:
-        _print_table("sim-in-the-loop", r)
+    _report(args, "sim-in-the-loop", r)
     return 0
 
 
