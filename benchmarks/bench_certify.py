@@ -14,10 +14,10 @@ import time
 
 import numpy as np
 
-from ebvs_cert.certify import orbit_system
-from ebvs_cert.config import paper_setup
-from ebvs_cert.ltv import floquet
-from ebvs_cert.lyapunov import PeriodicLyapunovProblem, max_certified_rate
+from ebvs_cert.certify.ltv import floquet
+from ebvs_cert.certify.lyapunov import PeriodicLyapunovProblem, max_certified_rate
+from ebvs_cert.certify.orbit import orbit_system
+from ebvs_cert.setup import paper_setup
 
 DEGREE = 4
 REPEAT = 3

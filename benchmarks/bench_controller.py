@@ -12,8 +12,8 @@ import time
 import numpy as np
 
 from ebvs_cert.codegen import load
-from ebvs_cert.config import paper_setup
-from ebvs_cert.control_law import casadi_law, numpy_law
+from ebvs_cert.model.control_law import casadi_law, numpy_law
+from ebvs_cert.setup import paper_setup
 
 
 def per_call(fn, n):

@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ebvs_cert.actuators import NullActuator
-from ebvs_cert.config import paper_setup
-from ebvs_cert.dvs import EVENT_DTYPE
-from ebvs_cert.eventio import open_events, write_evt3
-from ebvs_cert.runtime import RuntimeConfig, run
+from ebvs_cert.events.io import open_events, write_evt3
+from ebvs_cert.runtime.actuators import NullActuator
+from ebvs_cert.runtime.loop import RuntimeConfig, run
+from ebvs_cert.setup import paper_setup
+from ebvs_cert.sim.dvs import EVENT_DTYPE
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "evt3_sample.raw"
 RATE = 10e6

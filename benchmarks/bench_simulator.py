@@ -10,9 +10,9 @@ import time
 
 import numpy as np
 
-from ebvs_cert.config import paper_setup
-from ebvs_cert.dvs import DvsCamera, DvsParams
-from ebvs_cert.sim import SimConfig, simulate
+from ebvs_cert.setup import paper_setup
+from ebvs_cert.sim.closed_loop import SimConfig, simulate
+from ebvs_cert.sim.dvs import DvsCamera, DvsParams
 
 DURATION = 30.0
 

@@ -29,9 +29,9 @@ from typing import Any
 
 import numpy as np
 
-from .config import Setup, paper_setup
-from .control_law import PARAM_NAMES, casadi_law, law_parameters
-from .exceptions import EbvsError
+from .exceptions import CodegenError
+from .model.control_law import PARAM_NAMES, casadi_law, law_parameters
+from .setup import Setup, paper_setup
 
 __all__ = [
     "CodegenError",
@@ -47,10 +47,6 @@ __all__ = [
 
 SHARED_FLAGS = ("-O2", "-shared", "-fPIC", "-DEBVS_NO_MAIN")
 PROGRAM_FLAGS = ("-O2",)
-
-
-class CodegenError(EbvsError, RuntimeError):
-    """Code generation or compilation failed (no compiler, compiler error, bad output dir)."""
 
 
 @dataclass(frozen=True)

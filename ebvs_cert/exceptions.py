@@ -14,6 +14,10 @@ __all__ = [
     "KernelError",
     "CertificationError",
     "PeriodicSystemError",
+    "EventFormatError",
+    "ActuatorError",
+    "CodegenError",
+    "SimulationError",
 ]
 
 
@@ -39,3 +43,19 @@ class CertificationError(EbvsError, RuntimeError):
 
 class PeriodicSystemError(EbvsError, ValueError):
     """A periodic linear system is malformed (shape, period, non-finite entries)."""
+
+
+class EventFormatError(EbvsError, ValueError):
+    """Events or an event file do not fit the format (or the file is corrupt)."""
+
+
+class ActuatorError(EbvsError, RuntimeError):
+    """An actuator cannot be opened or refused a command."""
+
+
+class CodegenError(EbvsError, RuntimeError):
+    """Code generation or compilation failed (no compiler, compiler error, bad output dir)."""
+
+
+class SimulationError(EbvsError, RuntimeError):
+    """A simulation cannot run as asked (too short, diverged, bad output path)."""

@@ -4,7 +4,7 @@ Prints each claim, the printed value, ours and the relative difference; exits
 non-zero on a mismatch beyond the stated tolerance. Add --json for JSON.
 """
 
-from paper_checks.claims import main_for, theorem1_claims
+from ebvs_cert.paper.claims import main_for, theorem1_claims
 
 if __name__ == "__main__":
     main_for(theorem1_claims)

@@ -9,14 +9,14 @@ DATA = ROOT.parent / "shared" / "data"
 
 @pytest.fixture(scope="session")
 def paper():
-    from ebvs_cert.config import paper_setup
+    from ebvs_cert.setup import paper_setup
 
     return paper_setup()
 
 
 def _random_trig_system(rng, n):
     """A(theta) = A0 + A1c cos theta + A1s sin theta, shifted to mix stable and unstable."""
-    from ebvs_cert.ltv import PeriodicSystem
+    from ebvs_cert.certify.ltv import PeriodicSystem
 
     A0 = rng.normal(size=(n, n))
     A0 -= (np.max(np.linalg.eigvals(A0).real) + rng.uniform(-0.6, 0.9)) * np.eye(n)

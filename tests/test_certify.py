@@ -5,9 +5,15 @@ import math
 import numpy as np
 import pytest
 
-from ebvs_cert.certify import corollary1, corollary1_for_setup, corollary2, delta_dagger, eta_dagger
-from ebvs_cert.config import IssEnvelope
+from ebvs_cert.certify.corollaries import (
+    corollary1,
+    corollary1_for_setup,
+    corollary2,
+    delta_dagger,
+    eta_dagger,
+)
 from ebvs_cert.exceptions import CertificationError
+from ebvs_cert.setup import IssEnvelope
 
 #: printed in the paper (Sec. IV, Corollary 1 example)
 PRINTED = {"delta": 0.0486, "eta_dagger": 0.401224, "mu": 0.104936, "alpha": 0.116941, "kappa": 2.638806}

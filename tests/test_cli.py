@@ -2,7 +2,7 @@ import json
 
 import pytest
 
-from ebvs_cert.cli import main
+from ebvs_cert.cli.main import main
 
 
 def run_json(capsys, *argv):
@@ -29,7 +29,7 @@ def test_paper_check_json(capsys):
 def test_paper_check_simulation_creates_the_figure_directory(tmp_path, monkeypatch, capsys):
     """--out may name a directory that does not exist yet (the experiments themselves are
     replaced by a stub here; paper_checks/check_fig5a.py and friends run them)."""
-    import paper_checks.claims as pc
+    import ebvs_cert.paper.claims as pc
 
     seen = []
     monkeypatch.setattr(pc, "simulation_claims", lambda out_dir=None: seen.append(out_dir) or [])

@@ -9,7 +9,7 @@ import pytest
 
 from ebvs_cert import codegen
 from ebvs_cert.codegen import CodegenError, compile_shared, generate, load
-from ebvs_cert.control_law import casadi_law, law_parameters, numpy_law
+from ebvs_cert.model.control_law import casadi_law, law_parameters, numpy_law
 
 C_TOL = 1e-9          # generated C program (text I/O with %.17g) against numpy
 EXACT_TOL = 1e-12     # same arithmetic in memory
@@ -146,7 +146,7 @@ def test_no_compiler_clear_error(monkeypatch, tmp_path, paper):
 def test_codegen_cli(tmp_path, capsys):
     import json
 
-    from ebvs_cert.cli import main
+    from ebvs_cert.cli.main import main
 
     assert main(["codegen", "--out", str(tmp_path), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)

@@ -2,8 +2,8 @@ import dataclasses
 
 import pytest
 
-from ebvs_cert.config import Camera, Kernel, Pattern, load_setup, paper_setup, setup_from_dict
 from ebvs_cert.exceptions import ConfigError, KernelError, ProfileError
+from ebvs_cert.setup import Camera, Kernel, Pattern, load_setup, paper_setup, setup_from_dict
 
 
 def test_preset_is_paper_setup(paper):

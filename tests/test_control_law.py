@@ -3,7 +3,7 @@
 import numpy as np
 import sympy as sp
 
-from ebvs_cert.control_law import (
+from ebvs_cert.model.control_law import (
     SYM,
     T,
     closed_loop_acceleration,

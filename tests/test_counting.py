@@ -8,7 +8,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ebvs_cert.counting import KernelBox, _evt3_advance, count_file
+from ebvs_cert.events.counting import KernelBox, _evt3_advance, count_file
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 EVT3 = DATA / "evt3_sample.raw"
@@ -70,7 +70,7 @@ def test_fused_matches_decoder_on_random_words(tmp_path, words, window, t0, nk):
 @given(words=st.lists(_word, min_size=0, max_size=3000), cut=st.integers(0, 3000))
 def test_advance_gives_the_decoders_state(words, cut):
     """_evt3_advance (no decoding) against the full kernel's state at any cut."""
-    from ebvs_cert.counting import _evt3_count, _Evt3Tables, kernel_lut
+    from ebvs_cert.events.counting import _evt3_count, _Evt3Tables, kernel_lut
 
     w = np.asarray(words, np.uint16)
     w.flags.writeable = False

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from ebvs_cert.config import Camera, Kernel, Pattern
-from ebvs_cert.dvs import DvsParams, KernelSensor
-from ebvs_cert.estimation import random_oscillation
-from ebvs_cert.events import estimator_bounds, estimator_function, ideal_net_count
+from ebvs_cert.model.estimator import estimator_bounds, estimator_function, ideal_net_count
+from ebvs_cert.setup import Camera, Kernel, Pattern
+from ebvs_cert.sim.dvs import DvsParams, KernelSensor
+from ebvs_cert.sim.study import random_oscillation
 
 CAM = Camera()
 KER = Kernel(nu=40, nv=40, offset_v=-150)

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from ebvs_cert.dvs import EVENT_DTYPE
-from ebvs_cert.eventio import EventFormatError, encode_evt3, write_evt3
+from ebvs_cert.events.io import EventFormatError, encode_evt3, write_evt3
+from ebvs_cert.sim.dvs import EVENT_DTYPE
 
 evt3 = pytest.importorskip("evt3")
 
@@ -31,7 +31,7 @@ def test_roundtrip_with_independent_decoder(tmp_path, t_max):
 
 
 def test_simulated_events_roundtrip(tmp_path):
-    from ebvs_cert.sim import SimConfig, simulate
+    from ebvs_cert.sim.closed_loop import SimConfig, simulate
 
     r = simulate(cfg=SimConfig(duration=1.0, store_events=True))
     write_evt3(tmp_path / "s.raw", r.events)

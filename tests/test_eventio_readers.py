@@ -7,9 +7,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ebvs_cert.counting import KernelBox, count_arrays_numpy, count_file
-from ebvs_cert.dvs import EVENT_DTYPE
-from ebvs_cert.eventio import (
+from ebvs_cert.events.counting import KernelBox, count_arrays_numpy, count_file
+from ebvs_cert.events.io import (
     EventFormatError,
     detect_format,
     event_info,
@@ -17,6 +16,7 @@ from ebvs_cert.eventio import (
     write_aedat4,
     write_evt3,
 )
+from ebvs_cert.sim.dvs import EVENT_DTYPE
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 EVT3 = DATA / "evt3_sample.raw"
@@ -100,7 +100,7 @@ def test_count_with_given_t0(tmp_path):
 def test_cli_events_json(capsys):
     import json
 
-    from ebvs_cert.cli import main
+    from ebvs_cert.cli.main import main
 
     if not EVT3.exists():
         pytest.skip("no data")

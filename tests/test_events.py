@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from ebvs_cert.config import Camera, Kernel, Pattern
-from ebvs_cert.events import (
+from ebvs_cert.exceptions import KernelError, ProfileError
+from ebvs_cert.model.estimator import (
     CS,
     FX,
     NU,
@@ -20,7 +20,7 @@ from ebvs_cert.events import (
     first_order_rate,
     ideal_net_count,
 )
-from ebvs_cert.exceptions import KernelError, ProfileError
+from ebvs_cert.setup import Camera, Kernel, Pattern
 
 CAM = Camera()
 KER = Kernel(nu=40, nv=40)
@@ -120,7 +120,7 @@ def test_theorem1_bound_random_trajectories(name, dt, record_property):
         # the paper's L_space (N_u^2/8 form) is never below the tight one
         assert b.L_space >= b.L_space_tight * (1 - 1e-12)
         worst = max(worst, err.max() / bound)
-    record_property("tightness_ratio", worst)
+    record_property("tightness_ratio", float(worst))
     print(f"{name} dt={dt}: max |N - M dt| / bound = {worst:.3f}")
     # reasonably tight: the bound is attained within a factor 20 on these trajectories
     assert worst > 0.05

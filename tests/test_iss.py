@@ -5,9 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from ebvs_cert.certify import corollary1_for_setup, orbit_system
-from ebvs_cert.iss import invariant_ellipsoid, iss_radius, peak_to_peak_gain, simulate_worst_case
-from ebvs_cert.ltv import PeriodicSystem, floquet
+from ebvs_cert.certify.corollaries import corollary1_for_setup
+from ebvs_cert.certify.iss import invariant_ellipsoid, iss_radius, peak_to_peak_gain, simulate_worst_case
+from ebvs_cert.certify.ltv import PeriodicSystem, floquet
+from ebvs_cert.certify.orbit import orbit_system
 
 
 @pytest.fixture(scope="module")

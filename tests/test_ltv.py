@@ -8,8 +8,8 @@ import scipy.linalg
 import scipy.special
 import sympy as sp
 
+from ebvs_cert.certify.ltv import PeriodicSystem, floquet, kappa_star, transition_grid
 from ebvs_cert.exceptions import PeriodicSystemError
-from ebvs_cert.ltv import PeriodicSystem, floquet, kappa_star, transition_grid
 
 t = sp.Symbol("t", real=True)
 TRACE_TOL = 1e-8

@@ -7,16 +7,17 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from ebvs_cert.certify import corollary1_for_setup, orbit_system
-from ebvs_cert.exceptions import CertificationError
-from ebvs_cert.ltv import PeriodicSystem, floquet, kappa_star
-from ebvs_cert.lyapunov import (
+from ebvs_cert.certify.corollaries import corollary1_for_setup
+from ebvs_cert.certify.ltv import PeriodicSystem, floquet, kappa_star
+from ebvs_cert.certify.lyapunov import (
     PeriodicLyapunovProblem,
     certify_rate,
     max_certified_rate,
     verify_lyapunov,
 )
-from ebvs_cert.trigsdp import TrigPoly
+from ebvs_cert.certify.orbit import orbit_system
+from ebvs_cert.certify.trigsdp import TrigPoly
+from ebvs_cert.exceptions import CertificationError
 
 t = sp.Symbol("t", real=True)
 

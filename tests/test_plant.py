@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 import scipy.integrate
 
-from ebvs_cert.config import Plant
 from ebvs_cert.exceptions import ConfigError
-from ebvs_cert.plant import PlantModel
+from ebvs_cert.model.plant import PlantModel
+from ebvs_cert.setup import Plant
 
 
 def test_switch_limits():

@@ -6,10 +6,14 @@ import numpy as np
 import pytest
 import scipy.integrate
 
-from ebvs_cert.certify import orbit_system
+from ebvs_cert.certify.ltv import floquet
+from ebvs_cert.certify.orbit import orbit_system
+from ebvs_cert.certify.robust import (
+    box_certificate,
+    certified_region_of_attraction,
+    sampled_region_of_attraction,
+)
 from ebvs_cert.exceptions import CertificationError
-from ebvs_cert.ltv import floquet
-from ebvs_cert.robust import box_certificate, certified_region_of_attraction, sampled_region_of_attraction
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +56,7 @@ def test_box_certificate_covers_switching_parameters(paper, box):
 
 
 def test_box_invalid():
-    from ebvs_cert.config import paper_setup
+    from ebvs_cert.setup import paper_setup
 
     with pytest.raises(CertificationError, match="invalid box"):
         box_certificate(paper_setup(), p1_range=(3.0, 2.0))

@@ -6,7 +6,8 @@ import socket
 import numpy as np
 import pytest
 
-from ebvs_cert.actuators import (
+from ebvs_cert.events.io import EventFormatError
+from ebvs_cert.runtime.actuators import (
     FLAG_SAFE_STOP,
     PACKET,
     ActuatorError,
@@ -17,9 +18,15 @@ from ebvs_cert.actuators import (
     pack_command,
     unpack_command,
 )
-from ebvs_cert.dvs import EVENT_DTYPE
-from ebvs_cert.eventio import EventFormatError
-from ebvs_cert.runtime import RuntimeConfig, StreamingCounter, plot_run_log, read_run_log, run, setup_kernels
+from ebvs_cert.runtime.loop import (
+    RuntimeConfig,
+    StreamingCounter,
+    plot_run_log,
+    read_run_log,
+    run,
+    setup_kernels,
+)
+from ebvs_cert.sim.dvs import EVENT_DTYPE
 
 
 class Recorder(NullActuator):
@@ -34,7 +41,7 @@ class Recorder(NullActuator):
 
 @pytest.fixture(scope="module")
 def recording(paper):
-    from ebvs_cert.sim import SimConfig, simulate
+    from ebvs_cert.sim.closed_loop import SimConfig, simulate
 
     r = simulate(paper, SimConfig(duration=6.0, store_events=True))
     return r
@@ -67,7 +74,7 @@ def test_replay_matches_simulated_commands(paper, recording, tmp_path):
 
 
 def test_streaming_counter_matches_file_count(paper, recording):
-    from ebvs_cert.counting import count_arrays_numpy
+    from ebvs_cert.events.counting import count_arrays_numpy
 
     kernels = setup_kernels(paper)
     c = StreamingCounter(kernels, 5000)
@@ -149,8 +156,8 @@ def test_sim_actuator_moves_the_plant(paper):
 def test_cli_run_replay(tmp_path, recording, capsys):
     import json
 
-    from ebvs_cert.cli import main
-    from ebvs_cert.eventio import write_evt3
+    from ebvs_cert.cli.main import main
+    from ebvs_cert.events.io import write_evt3
 
     f = tmp_path / "r.raw"
     write_evt3(f, recording.events)
@@ -163,10 +170,10 @@ def test_calibrate_from_recording(paper, tmp_path, capsys):
     """Open-loop recording with ground truth -> constants close to the simulator's own calibration."""
     import json
 
-    from ebvs_cert.cli import main
-    from ebvs_cert.dvs import DvsCamera, DvsParams
-    from ebvs_cert.estimation import calibrate_alphas, random_oscillation
-    from ebvs_cert.eventio import write_evt3
+    from ebvs_cert.cli.main import main
+    from ebvs_cert.events.io import write_evt3
+    from ebvs_cert.sim.dvs import DvsCamera, DvsParams
+    from ebvs_cert.sim.study import calibrate_alphas, random_oscillation
 
     rng = np.random.default_rng(5)
     motion = random_oscillation(0.6, rng)
@@ -184,7 +191,7 @@ def test_calibrate_from_recording(paper, tmp_path, capsys):
     d = json.loads(capsys.readouterr().out)
     aq, al = calibrate_alphas(paper, DvsParams(seed=5))
     assert d["alpha_q"] == pytest.approx(aq, rel=0.1) and d["alpha_l"] == pytest.approx(al, rel=0.1)
-    from ebvs_cert.config import load_setup
+    from ebvs_cert.setup import load_setup
 
     s = load_setup(tmp_path / "setup.toml")
     assert s.control.alpha_q == pytest.approx(d["alpha_q"])
@@ -196,7 +203,7 @@ def test_sim_in_the_loop_settles_on_the_orbit(paper):
     velocity): the orbit's amplitude within 10 % of a, its centre near 0, latency reported."""
     import dataclasses
 
-    from ebvs_cert.simlink import sim_in_the_loop
+    from ebvs_cert.runtime.simlink import sim_in_the_loop
 
     s = dataclasses.replace(paper, control=dataclasses.replace(paper.control, switch="reference"))
     r = sim_in_the_loop(s, duration=20.0)
@@ -211,7 +218,7 @@ def test_sim_in_the_loop_settles_on_the_orbit(paper):
 
 @pytest.mark.slow
 def test_sim_in_the_loop_and_cut_stream(tmp_path):
-    from ebvs_cert.simlink import sim_in_the_loop
+    from ebvs_cert.runtime.simlink import sim_in_the_loop
 
     r = sim_in_the_loop(duration=8.0, log_path=str(tmp_path / "sil.csv"), silence_after=5.0)
     # the loop ran over loopback: every window answered, then the cut stream stopped the car
@@ -223,7 +230,7 @@ def test_sim_in_the_loop_and_cut_stream(tmp_path):
 
 def test_fused_words_path_equals_event_path(paper, recording, tmp_path):
     """Files are decoded and counted fused; the result equals the decoded-events path exactly."""
-    from ebvs_cert.eventio import open_events, write_evt3
+    from ebvs_cert.events.io import open_events, write_evt3
 
     f = tmp_path / "r.raw"
     write_evt3(f, recording.events)
@@ -237,7 +244,7 @@ def test_fused_words_path_equals_event_path(paper, recording, tmp_path):
 
 def test_fused_path_long_silence_recount(paper, recording, tmp_path):
     """A chunk spanning more windows than the reused buffer (a 2 s silence) is recounted exactly."""
-    from ebvs_cert.eventio import open_events, write_evt3
+    from ebvs_cert.events.io import open_events, write_evt3
 
     ev = recording.events
     gap = ev[(ev["t"] < 1_000_000) | (ev["t"] > 3_000_000)]
@@ -256,8 +263,8 @@ def test_udp_source_events_roundtrip(recording):
     """EVT 3.0 datagrams sent to the UDP source come back as the same events."""
     import threading
 
-    from ebvs_cert.eventio import encode_evt3
-    from ebvs_cert.sources import UdpEvt3Source
+    from ebvs_cert.events.io import encode_evt3
+    from ebvs_cert.runtime.sources import UdpEvt3Source
 
     ev = recording.events[:20000]
     src = UdpEvt3Source("127.0.0.1", 0, idle_timeout=0.5)
@@ -282,9 +289,9 @@ def test_realtime_pacing_spins_and_restores_gc(paper, recording, tmp_path):
     import gc
     import time
 
-    from ebvs_cert.actuators import NullActuator
-    from ebvs_cert.eventio import open_events, write_evt3
-    from ebvs_cert.runtime import RuntimeConfig, _pace_until, run
+    from ebvs_cert.events.io import open_events, write_evt3
+    from ebvs_cert.runtime.actuators import NullActuator
+    from ebvs_cert.runtime.loop import RuntimeConfig, _pace_until, run
 
     ev = recording.events[recording.events["t"] < recording.events["t"][0] + 300_000]
     f = tmp_path / "p.raw"

@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
+from ebvs_cert.certify.ltv import PeriodicSystem, floquet
 from ebvs_cert.exceptions import ConfigError
-from ebvs_cert.ltv import PeriodicSystem, floquet
-from ebvs_cert.sim import SimConfig, simulate
+from ebvs_cert.sim.closed_loop import SimConfig, simulate
 
 AMPLITUDE_TOL = 0.10   # issue acceptance: within 10 % of a
 PERIOD_TOL = 0.02      # within 2 % of 1.5 s
@@ -49,7 +49,7 @@ def test_paper_switch_on_v_hat_loses_amplitude_and_centre(paper):
 
 
 def test_orbit_metrics_separates_centre_from_amplitude(paper):
-    from ebvs_cert.sim import orbit_metrics
+    from ebvs_cert.sim.closed_loop import orbit_metrics
 
     a, w = paper.orbit.a, paper.orbit.omega
     t = np.arange(0, 20, 1e-3)
@@ -90,8 +90,8 @@ def test_ideal_mode_rate_matches_floquet(paper, record_property):
     (p1 switching with the sign of v*); the paper's forward-p1 linearisation gives a little more."""
     target = switched_floquet_rate(paper)
     fine = measured_rate(paper, 5e-4)
-    record_property("floquet_switched", target)
-    record_property("measured_dt_0.5ms", fine)
+    record_property("floquet_switched", float(target))
+    record_property("measured_dt_0.5ms", float(fine))
     assert fine == pytest.approx(target, rel=0.05)
     coarse = measured_rate(paper, paper.control.dt)  # sample-and-hold of 5 ms slows it down
     assert coarse < fine

@@ -8,10 +8,16 @@ import types
 import numpy as np
 import pytest
 
-from ebvs_cert.actuators import FLAG_SAFE_STOP, ActuatorError, NullActuator, QCarActuator, open_actuator
-from ebvs_cert.eventio import EventFormatError
-from ebvs_cert.runtime import run
-from ebvs_cert.sources import Evk4Source, MetavisionSource, open_source
+from ebvs_cert.events.io import EventFormatError
+from ebvs_cert.runtime.actuators import (
+    FLAG_SAFE_STOP,
+    ActuatorError,
+    NullActuator,
+    QCarActuator,
+    open_actuator,
+)
+from ebvs_cert.runtime.loop import run
+from ebvs_cert.runtime.sources import Evk4Source, MetavisionSource, open_source
 
 
 def polarity(n, t0, on_name="on", width=640, height=480):

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from ebvs_cert.certify import orbit_system
-from ebvs_cert.ltv import floquet
-from ebvs_cert.stability_map import plot_stability_map, stability_map
+from ebvs_cert.certify.ltv import floquet
+from ebvs_cert.certify.maps import plot_stability_map, stability_map
+from ebvs_cert.certify.orbit import orbit_system
 
 
 @pytest.fixture(scope="module")

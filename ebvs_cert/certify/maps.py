@@ -1,0 +1,149 @@
+"""Stability maps over (omega, delta) and (omega, a): Floquet rate, certified region, delta_dagger.
+
+Computing (:func:`stability_map`) and plotting (:func:`plot_stability_map`) are
+separate; the CLI's ``stability-map`` does both and saves a PNG.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..setup import Setup
+from .corollaries import corollary1, delta_dagger
+from .ltv import floquet
+from .lyapunov import PeriodicLyapunovProblem
+from .orbit import orbit_system
+
+__all__ = ["StabilityMap", "stability_map", "plot_stability_map"]
+
+
+@dataclass(frozen=True)
+class StabilityMap:
+    """Floquet rate on an (omega, delta) grid and an (omega, a) grid at the setup's K."""
+
+    omega: np.ndarray
+    delta: np.ndarray
+    rate: np.ndarray            # (len(delta), len(omega))
+    corollary1: np.ndarray      # bool, Corollary 1 certifies
+    amplitude: np.ndarray
+    rate_a: np.ndarray          # (len(amplitude), len(omega))
+    sdp_points: np.ndarray      # (m, 3): omega, delta, certified rate (nan: not certified)
+    K: float
+    p1: float
+    seconds: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "omega": self.omega.tolist(), "delta": self.delta.tolist(),
+            "floquet_rate": self.rate.tolist(), "corollary1_certified": self.corollary1.tolist(),
+            "amplitude": self.amplitude.tolist(), "floquet_rate_amplitude": self.rate_a.tolist(),
+            "sdp_points": self.sdp_points.tolist(), "K": self.K, "p1": self.p1,
+            "seconds": self.seconds,
+        }
+
+
+def _rate(setup: Setup, omega: float, delta: float) -> float:
+    s = dataclasses.replace(setup, orbit=dataclasses.replace(setup.orbit, omega=omega))
+    return floquet(orbit_system(s, delta=delta, fast=True)).rate
+
+
+def stability_map(
+    setup: Setup, omega: tuple[float, float] = (1.0, 12.0), delta: tuple[float, float] = (0.005, 1.5),
+    amplitude: tuple[float, float] = (0.02, 0.5), n: int = 30, sdp_n: int = 6, degree: int = 4,
+    progress: bool = False,
+) -> StabilityMap:
+    """Floquet rate alpha_star over the grids, Corollary 1's region and SDP-certified points.
+
+    ``sdp_n`` x ``sdp_n`` points of the (omega, delta) grid also get a periodic
+    certificate at 0.9 alpha_star (markers in the plot); 0 skips them.
+    """
+    t0 = time.perf_counter()
+    W = np.linspace(*omega, n)
+    D = np.geomspace(*delta, n)
+    A = np.linspace(*amplitude, n)
+    p1 = setup.plant.p1_fwd
+    rate = np.empty((n, n))
+    cor = np.zeros((n, n), dtype=bool)
+    rate_a = np.empty((n, n))
+    it = range(n)
+    if progress:
+        from tqdm.auto import tqdm
+
+        it = tqdm(it, desc="stability map", leave=False)
+    K = setup.control.K
+    for j in it:
+        for i, w in enumerate(W):
+            rate[j, i] = _rate(setup, w, D[j])
+            a_eq = math.sqrt(D[j] / K)
+            cor[j, i] = corollary1(p1, a_eq, w, K).certified
+            rate_a[j, i] = _rate(setup, w, K * A[j] ** 2)
+    pts = []
+    if sdp_n:
+        for w in np.linspace(*omega, sdp_n):
+            for d in np.geomspace(*delta, sdp_n):
+                s = dataclasses.replace(setup, orbit=dataclasses.replace(setup.orbit, omega=float(w)))
+                sys = orbit_system(s, delta=float(d), fast=True)
+                fl = floquet(sys)
+                val = math.nan
+                if fl.stable:
+                    c = PeriodicLyapunovProblem(sys, degree).solve(0.9 * fl.rate)
+                    val = c.rate if c.certified else math.nan
+                pts.append((w, d, val))
+    return StabilityMap(W, D, rate, cor, A, rate_a, np.array(pts).reshape(-1, 3), K, p1,
+                        time.perf_counter() - t0)
+
+
+def plot_stability_map(m: StabilityMap, path: str | None = None, setup: Setup | None = None):
+    """Two panels: delta vs omega and a vs omega, coloured by alpha_star."""
+
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import Normalize, TwoSlopeNorm
+
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), constrained_layout=True)
+    lo = float(np.nanmin([m.rate.min(), m.rate_a.min()]))
+    hi = float(np.nanmax([m.rate.max(), m.rate_a.max()]))
+    # diverging at 0 when some orbits are unstable, otherwise a plain sequential scale
+    norm = TwoSlopeNorm(vmin=lo, vcenter=0.0, vmax=hi) if lo < 0 < hi else Normalize(lo, hi)
+    cmap = "RdYlGn" if lo < 0 < hi else "viridis"
+    ax = axes[0]
+    pc = ax.pcolormesh(m.omega, m.delta, m.rate, cmap=cmap, norm=norm, shading="auto")
+    ax.contour(m.omega, m.delta, m.rate, levels=[0.0], colors="k", linewidths=1.5)
+    ax.contourf(m.omega, m.delta, m.corollary1.astype(float), levels=[0.5, 1.5], colors="none",
+                hatches=["//"])
+    ax.plot(m.omega, [delta_dagger(m.p1, w) for w in m.omega], "b--", lw=2, label="delta_dagger (Cor. 1)")
+    if len(m.sdp_points):
+        ok = np.isfinite(m.sdp_points[:, 2])
+        ax.plot(m.sdp_points[ok, 0], m.sdp_points[ok, 1], "o", mfc="none", mec="k",
+                label="certified, periodic P(t)")
+        ax.plot(m.sdp_points[~ok, 0], m.sdp_points[~ok, 1], "x", color="k", label="not certified")
+    if setup is not None:
+        ax.plot(setup.orbit.omega, setup.delta, "*", ms=14, color="m", label="setup")
+    ax.set_yscale("log")
+    ax.set_ylim(m.delta[0], m.delta[-1])
+    ax.set_xlabel("omega [rad/s]")
+    ax.set_ylabel("delta = K a^2")
+    ax.set_title(f"Floquet rate alpha* (p1 = {m.p1}); hatched: Corollary 1 certifies")
+    ax.legend(loc="lower right", fontsize=8)
+    fig.colorbar(pc, ax=ax, label="alpha* [1/s]")
+    ax = axes[1]
+    pc = ax.pcolormesh(m.omega, m.amplitude, m.rate_a, cmap=cmap, norm=norm, shading="auto")
+    ax.contour(m.omega, m.amplitude, m.rate_a, levels=[0.0], colors="k", linewidths=1.5)
+    ax.plot(m.omega, [math.sqrt(delta_dagger(m.p1, w) / m.K) for w in m.omega], "b--", lw=2,
+            label="a_dagger = sqrt(delta_dagger / K)")
+    if setup is not None:
+        ax.plot(setup.orbit.omega, setup.orbit.a, "*", ms=14, color="m", label="setup")
+    ax.set_xlabel("omega [rad/s]")
+    ax.set_ylabel("a [m]")
+    ax.set_ylim(m.amplitude[0], m.amplitude[-1])
+    ax.set_title(f"Floquet rate alpha* over (omega, a) at K = {m.K}")
+    ax.legend(loc="upper right", fontsize=8)
+    fig.colorbar(pc, ax=ax, label="alpha* [1/s]")
+    if path:
+        fig.savefig(path, dpi=120)
+    return fig

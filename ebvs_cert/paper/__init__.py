@@ -1,0 +1,1 @@
+"""The paper's claims: its printed numbers beside what ebvs_cert computes."""

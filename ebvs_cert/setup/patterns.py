@@ -1,0 +1,111 @@
+"""Monitor patterns: a log-intensity profile f(u) with its parameters.
+
+Examples
+--------
+>>> p = Pattern(expr="k*u", params={"k": 2.205e-3})
+>>> str(p.numeric_expr())
+'0.002205*u'
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import sympy as sp
+
+from ..exceptions import ProfileError
+from .validation import check_finite
+
+__all__ = ["U", "Pattern"]
+
+#: The horizontal pixel coordinate of a profile f(u), relative to the principal point.
+U = sp.Symbol("u", real=True)
+
+
+def _parse_profile(expr: Any, param_names: set[str]) -> sp.Expr:
+    local = {name: sp.Symbol(name, positive=True) for name in param_names}
+    local["u"] = U
+    try:
+        e = sp.sympify(expr, locals=local) if isinstance(expr, str) else sp.sympify(expr)
+    except (sp.SympifyError, SyntaxError, TypeError) as exc:
+        raise ProfileError(f"cannot parse profile {expr!r}: {exc}") from exc
+    if not isinstance(e, sp.Expr):
+        raise ProfileError(f"profile {expr!r} is not a scalar expression")
+    # Map any plain Symbol('u') the caller built to our real u.
+    e = e.subs({s: U for s in e.free_symbols if s.name == "u" and s != U})
+    return e
+
+
+@dataclass(frozen=True)
+class Pattern:
+    """A horizontally varying log-intensity pattern f(u) on the monitor.
+
+    ``expr`` is a sympy expression (or string) in ``u`` [px] and in the named
+    parameters of ``params``; parameters without a value stay symbolic in the
+    symbolic derivations.
+    """
+
+    expr: Any = "-u**2/(2*sigma**2)"
+    """Log intensity f(u) seen at image column u [px] when the robot is at x = 0."""
+    params: Any = field(default_factory=lambda: {"sigma": 330.0})
+    """Parameter values, e.g. {"sigma": 330.0} [px] (Table 1 value, assumed default)."""
+    u_range: tuple[float, float] = (-1200.0, 1200.0)
+    """Image columns [px] over which the monitor shows the profile."""
+
+    def __post_init__(self) -> None:
+        params = dict(self.params or {})
+        for k, v in params.items():
+            if not isinstance(k, str) or not k.isidentifier():
+                raise ProfileError(f"parameter name {k!r} is not an identifier")
+            if v is not None:
+                check_finite(f"Pattern.params[{k!r}]", v)
+        object.__setattr__(self, "params", tuple(sorted(params.items())))
+        e = _parse_profile(self.expr, set(params))
+        extra = {s.name for s in e.free_symbols} - {"u"} - set(params)
+        if extra:
+            raise ProfileError(
+                f"profile {self.expr!r} must be a function of u alone, but it also depends "
+                f"on {sorted(extra)}; give them values as parameters "
+                f"(e.g. params={{{sorted(extra)[0]!r}: 1.0}})"
+            )
+        if U not in e.free_symbols:
+            raise ProfileError(
+                f"profile {self.expr!r} does not depend on u: a uniform pattern produces no "
+                "events under horizontal motion"
+            )
+        object.__setattr__(self, "expr", e)
+        lo, hi = self.u_range
+        check_finite("Pattern.u_range[0]", lo)
+        check_finite("Pattern.u_range[1]", hi)
+        if not lo < hi:
+            raise ProfileError(f"Pattern.u_range must be increasing, got {self.u_range}")
+        object.__setattr__(self, "u_range", (float(lo), float(hi)))
+
+    @property
+    def param_dict(self) -> dict[str, float | None]:
+        return dict(self.params)
+
+    def symbols(self) -> dict[str, sp.Symbol]:
+        """The parameter symbols used in ``expr``."""
+        names = {name for name, _ in self.params}
+        return {s.name: s for s in self.expr.free_symbols if s.name in names}
+
+    def numeric_expr(self) -> sp.Expr:
+        """``expr`` with every parameter that has a value substituted.
+
+        Raises
+        ------
+        ProfileError
+            If a parameter has no value.
+        """
+        syms = self.symbols()
+        subs = {}
+        for name, v in self.params:
+            if name in syms:
+                if v is None:
+                    raise ProfileError(f"parameter {name!r} needs a value for numeric work")
+                subs[syms[name]] = v
+        return self.expr.subs(subs)
+
+

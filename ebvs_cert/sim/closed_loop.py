@@ -1,0 +1,279 @@
+"""Closed-loop simulation: plant + DVS camera + kernel counts + median filter + generated controller.
+
+Per window of length dt (the setup's counting window) the generated C
+controller computes u from the estimates available at the window's start
+(zero-order hold over the window, as on the robot); the plant is integrated by
+RK4 sub-steps; the event camera turns the motion into events and each kernel's
+net count N; the estimates are
+
+    xv_hat = alpha_q * median(N_q over the last m windows),  v_hat = alpha_l * median(N_l ...)
+
+with alpha identified by least squares on an open-loop run of the same camera (the
+paper's calibration), or 1 / (C_lumped dt) from Theorem 1, or values given.
+The ideal mode feeds back the exact x xdot and xdot instead, to separate control
+from sensing effects.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numba
+import numpy as np
+
+from ..codegen import load
+from ..exceptions import ConfigError
+from ..model.estimator import resolve_alphas
+from ..setup import Setup, paper_setup
+from .dvs import DvsCamera, DvsParams
+from .study import calibrate_alphas
+
+__all__ = ["SimConfig", "SimulationResult", "simulate", "orbit_metrics"]
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Options of a closed-loop run (the setup holds plant, orbit, gain and window)."""
+
+    duration: float = 30.0
+    """Simulated time [s]."""
+    ideal: bool = False
+    """Feed back the exact x xdot and xdot (no camera)."""
+    dvs: DvsParams = field(default_factory=DvsParams)
+    """Event-camera non-idealities."""
+    substeps: int = 20
+    """RK4 sub-steps (and event-interpolation intervals) per window."""
+    median: int = 3
+    """Median-filter length in windows (odd; 1 disables it)."""
+    x0: float = 0.0
+    """Initial position [m]."""
+    v0: float | None = None
+    """Initial velocity [m/s]; None: a omega, the orbit's velocity at x = 0 (from rest, law (8)'s
+    transient swings to about 0.42 m even with exact feedback, wider than the pattern)."""
+    target_switch: float | None = None
+    """Switch the target between -offset and +offset every this many seconds (Fig. 5B)."""
+    target_offset: float = 0.085
+    """Target offset [m] used with ``target_switch``."""
+    alpha_q: float | None = None
+    """Constant of K1 (x xdot per count); None: see ``calibrate``."""
+    alpha_l: float | None = None
+    """Constant of K2 (xdot per count); None: see ``calibrate``."""
+    calibrate: bool = True
+    """Without given constants: identify them by least squares on a 10 s open-loop run of the
+    same camera (the paper's procedure); False: Theorem 1's 1 / (C_lumped dt)."""
+    store_events: bool = False
+    """Keep every event (needed for --events-out)."""
+    progress: bool = False
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise ConfigError(f"duration must be positive, got {self.duration}")
+        if self.substeps < 1:
+            raise ConfigError("substeps must be >= 1")
+        if self.median < 1 or self.median % 2 == 0:
+            raise ConfigError(f"median filter length must be odd and >= 1, got {self.median}")
+
+
+@numba.njit(cache=True)
+def _rk4_window(x, v, u, t0, dt, nsub, pf, pb, beta, out_t, out_x, out_v):
+    """Integrate xddot = -p1 v + p2 u - p3 (smooth forward/backward switch) over one window."""
+    h = dt / nsub
+    out_t[0], out_x[0], out_v[0] = t0, x, v
+    for k in range(nsub):
+        kx = np.empty(4)
+        kv = np.empty(4)
+        for s in range(4):  # the right-hand side depends on v only: x' = v, v' = f(v, u)
+            vs = v if s == 0 else (v + 0.5 * h * kv[s - 1] if s < 3 else v + h * kv[2])
+            sw = 0.5 * (1.0 + math.tanh(beta * vs))
+            p1 = sw * pf[0] + (1 - sw) * pb[0]
+            p2 = sw * pf[1] + (1 - sw) * pb[1]
+            p3 = sw * pf[2] + (1 - sw) * pb[2]
+            kx[s] = vs
+            kv[s] = -p1 * vs + p2 * u - p3
+        x += h / 6 * (kx[0] + 2 * kx[1] + 2 * kx[2] + kx[3])
+        v += h / 6 * (kv[0] + 2 * kv[1] + 2 * kv[2] + kv[3])
+        out_t[k + 1], out_x[k + 1], out_v[k + 1] = t0 + (k + 1) * h, x, v
+    return x, v
+
+
+def orbit_metrics(t: np.ndarray, x_rel: np.ndarray, v: np.ndarray, a: float, omega: float,
+                  tail: float = 10.0) -> dict[str, float]:
+    """The orbit over the last ``tail`` s.
+
+    ``amplitude``: the mean over the complete cycles (between upward zero crossings) of half
+    their peak-to-peak, the limit cycle's own amplitude; ``center``: the mean of the cycles'
+    mid-points (the orbit's offset); ``extent``: half the peak-to-peak of the whole tail (both
+    together: a slowly wandering centre widens it). ``period``: mean time between upward zero
+    crossings. ``orbit_error_rms``: RMS distance to a sin(omega t), centre offset included.
+    """
+    sel = t >= t[-1] - tail
+    tt, xx, vv = t[sel], x_rel[sel], v[sel]
+    c = xx - xx.mean()
+    up = np.nonzero((c[:-1] < 0) & (c[1:] >= 0))[0]
+    tz = tt[up] - c[up] * (tt[up + 1] - tt[up]) / (c[up + 1] - c[up])
+    period = float(np.mean(np.diff(tz))) if len(tz) > 1 else math.nan
+    cycles = [xx[i0:i1 + 1] for i0, i1 in zip(up[:-1], up[1:])]
+    if cycles:
+        amp = float(np.mean([0.5 * (cy.max() - cy.min()) for cy in cycles]))
+        center = float(np.mean([0.5 * (cy.max() + cy.min()) for cy in cycles]))
+    else:
+        amp, center = math.nan, math.nan
+    xs = a * np.sin(omega * tt)
+    vs = a * omega * np.cos(omega * tt)
+    err = float(np.sqrt(np.mean((xx - xs) ** 2)))
+    err_state = float(np.sqrt(np.mean((xx - xs) ** 2 + (vv - vs) ** 2)))
+    return {"amplitude": amp, "center": center, "extent": float(0.5 * (xx.max() - xx.min())),
+            "period": period, "cycles": len(cycles), "orbit_error_rms": err, "state_error_rms": err_state}
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """One closed-loop run; arrays are per window (at the window's start)."""
+
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    u: np.ndarray
+    xv_hat: np.ndarray
+    v_hat: np.ndarray
+    counts: np.ndarray
+    target: np.ndarray
+    metrics: dict[str, float]
+    events_total: int
+    wall_seconds: float
+    ideal: bool
+    events: np.ndarray | None = None
+    alphas: tuple[float, float] = (math.nan, math.nan)
+
+    @property
+    def realtime_factor(self) -> float:
+        return float(self.t[-1] + (self.t[1] - self.t[0])) / self.wall_seconds
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            **self.metrics,
+            "events_total": int(self.events_total),
+            "realtime_factor": self.realtime_factor,
+            "wall_seconds": self.wall_seconds,
+            "final_state": {"t": float(self.t[-1]), "x": float(self.x[-1]), "v": float(self.v[-1])},
+            "ideal": self.ideal,
+            "alpha_q": self.alphas[0],
+            "alpha_l": self.alphas[1],
+            "windows": int(len(self.t)),
+        }
+
+
+def simulate(setup: Setup | None = None, cfg: SimConfig | None = None, law=None) -> SimulationResult:
+    """Run the closed loop; ``law`` defaults to the compiled C controller of the setup."""
+    setup = setup or paper_setup()
+    cfg = cfg or SimConfig()
+    law = law or load(setup)
+    dt = setup.control.dt
+    n = int(round(cfg.duration / dt))
+    nsub = cfg.substeps
+    pl = setup.plant
+    pf = np.array([pl.p1_fwd, pl.p2_fwd, pl.p3_fwd])
+    pb = np.array([pl.p1_bwd, pl.p2_bwd, pl.p3_bwd])
+    u_max = setup.control.u_max
+    if cfg.ideal:  # exact feedback: the constants are not used
+        aq = cfg.alpha_q if cfg.alpha_q is not None else setup.control.alpha_q
+        al = cfg.alpha_l if cfg.alpha_l is not None else setup.control.alpha_l
+    else:
+        fallback = (lambda: calibrate_alphas(setup, cfg.dvs)) if cfg.calibrate else None
+        aq, al = resolve_alphas(setup, cfg.alpha_q, cfg.alpha_l, fallback)
+    cam = None if cfg.ideal else DvsCamera(setup, cfg.dvs, store_events=cfg.store_events)
+
+    def target(t):
+        if cfg.target_switch is None:
+            return 0.0
+        return cfg.target_offset * (1.0 if int(t // cfg.target_switch) % 2 == 0 else -1.0)
+
+    T_out = np.empty(n)
+    X, V, Uc, XV, VH, TG = (np.empty(n) for _ in range(6))
+    counts = np.zeros((n, 2), dtype=np.int64)
+    bt, bx, bv = np.empty(nsub + 1), np.empty(nsub + 1), np.empty(nsub + 1)
+    x = cfg.x0
+    v = setup.orbit.a * setup.orbit.omega if cfg.v0 is None else cfg.v0
+    if cam is not None:
+        cam.start(x - target(0.0))
+    hist_q: list[int] = []
+    hist_l: list[int] = []
+    xv_hat = v_hat = 0.0
+    it = range(n)
+    if cfg.progress:
+        from tqdm.auto import tqdm
+
+        it = tqdm(it, desc="simulate", unit="window", leave=False)
+    t_wall = time.perf_counter()
+    for k in it:
+        t0 = k * dt
+        c = target(t0)
+        if cfg.ideal:
+            xv_hat, v_hat = (x - c) * v, v
+        u = law(t0, xv_hat, v_hat)
+        if u_max is not None:
+            u = min(max(u, -u_max), u_max)
+        if not math.isfinite(u):
+            raise ConfigError(f"controller returned {u} at t = {t0:.3f} s")
+        T_out[k], X[k], V[k], Uc[k], XV[k], VH[k], TG[k] = t0, x, v, u, xv_hat, v_hat, c
+        x, v = _rk4_window(x, v, u, t0, dt, nsub, pf, pb, pl.beta, bt, bx, bv)
+        if not (math.isfinite(x) and math.isfinite(v)) or abs(x) > 10:
+            raise ConfigError(f"the closed loop diverged at t = {t0:.2f} s (x = {x:.3g} m)")
+        if cam is not None:
+            nq, nl = cam.advance(bt, bx - np.array([target(s) for s in bt]) if cfg.target_switch else bx)
+            counts[k] = (nq, nl)
+            hist_q.append(nq)
+            hist_l.append(nl)
+            if len(hist_q) > cfg.median:
+                hist_q.pop(0)
+                hist_l.pop(0)
+            xv_hat = aq * float(np.median(hist_q))
+            v_hat = al * float(np.median(hist_l))
+    wall = time.perf_counter() - t_wall
+    x_rel = X - TG
+    metrics = orbit_metrics(T_out, x_rel, V, setup.orbit.a, setup.orbit.omega)
+    return SimulationResult(
+        t=T_out, x=X, v=V, u=Uc, xv_hat=XV, v_hat=VH, counts=counts, target=TG, metrics=metrics,
+        events_total=0 if cam is None else cam.total_events, wall_seconds=wall, ideal=cfg.ideal,
+        events=cam.events() if (cam is not None and cfg.store_events) else None,
+        alphas=(math.nan, math.nan) if cfg.ideal else (aq, al),
+    )
+
+
+def plot_simulation(res: SimulationResult, path: str | None = None, a: float | None = None,
+                    omega: float | None = None, title: str = ""):
+    """Position against the target orbit, phase portrait, estimates against truth, command."""
+
+    import matplotlib.pyplot as plt
+
+    s = paper_setup()
+    a = s.orbit.a if a is None else a
+    omega = s.orbit.omega if omega is None else omega
+    t, xr = res.t, res.x - res.target
+    fig, ax = plt.subplots(2, 2, figsize=(12, 7), constrained_layout=True)
+    ax[0, 0].plot(t, res.x, lw=1, label="x (robot)")
+    ax[0, 0].plot(t, res.target + a * np.sin(omega * t), "k--", lw=0.8, label="target orbit")
+    if np.any(res.target):
+        ax[0, 0].plot(t, res.target, "r", lw=1, label="target")
+    ax[0, 0].set(xlabel="t [s]", ylabel="x [m]", title=title or ("ideal feedback" if res.ideal else "events in the loop"))
+    ax[0, 0].legend(fontsize=8)
+    tail = t >= t[-1] - 10
+    ax[0, 1].plot(xr[tail], res.v[tail], lw=1, label="last 10 s")
+    th = np.linspace(0, 2 * np.pi, 200)
+    ax[0, 1].plot(a * np.sin(th), a * omega * np.cos(th), "k--", lw=1, label="orbit")
+    ax[0, 1].set(xlabel="x - target [m]", ylabel="xdot [m/s]", title="phase portrait")
+    ax[0, 1].legend(fontsize=8)
+    ax[1, 0].plot(t, xr * res.v, lw=0.8, label="x xdot (true)")
+    ax[1, 0].plot(t, res.xv_hat, lw=0.8, alpha=0.8, label="xv_hat (K1 events)")
+    ax[1, 0].plot(t, res.v, lw=0.8, label="xdot (true)")
+    ax[1, 0].plot(t, res.v_hat, lw=0.8, alpha=0.8, label="v_hat (K2 events)")
+    ax[1, 0].set(xlabel="t [s]", title="estimates", xlim=(max(0, t[-1] - 6), t[-1]))
+    ax[1, 0].legend(fontsize=8, ncol=2)
+    ax[1, 1].plot(t, res.u, lw=0.8)
+    ax[1, 1].set(xlabel="t [s]", ylabel="u (duty)", title="generated C controller output")
+    if path:
+        fig.savefig(path, dpi=110)
+    return fig
