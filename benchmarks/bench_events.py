@@ -30,9 +30,16 @@ from pathlib import Path
 
 import numpy as np
 
-from ebvs_cert.events.counting import KernelBox, count_arrays, count_arrays_numpy, count_file, kernel_lut
-from ebvs_cert.events.io import open_events, write_evt3
-from ebvs_cert.sim.dvs import EVENT_DTYPE
+from ebvs_cert.events import (
+    EVENT_DTYPE,
+    KernelBox,
+    count_arrays,
+    count_arrays_numpy,
+    count_file,
+    kernel_lut,
+    open_events,
+    write_evt3,
+)
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "evt3_sample.raw"
 REPEAT = 100
@@ -97,7 +104,7 @@ def interleaved_best(fns: dict, rounds: int = ROUNDS) -> dict:
 def peak_rss_of(path: Path) -> float:
     """Peak resident memory of a fresh process counting ``path`` (VmHWM resets at exec,
     unlike ru_maxrss, which keeps the parent's peak from before the fork)."""
-    code = ("import resource, sys; from ebvs_cert.events.counting import KernelBox, count_file; "
+    code = ("import resource, sys; from ebvs_cert.events import KernelBox, count_file; "
             f"count_file(sys.argv[1], [KernelBox(600, 300, 40, 40), KernelBox(600, 500, 40, 40)], {WINDOW}); "
             "print([l for l in open('/proc/self/status') if l.startswith('VmHWM')][0].split()[1])")
     out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, check=True)

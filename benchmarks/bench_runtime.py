@@ -16,11 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ebvs_cert.events.io import open_events, write_evt3
+from ebvs_cert.events import EVENT_DTYPE, open_events, write_evt3
 from ebvs_cert.runtime.actuators import NullActuator
 from ebvs_cert.runtime.loop import RuntimeConfig, run
 from ebvs_cert.setup import paper_setup
-from ebvs_cert.sim.dvs import EVENT_DTYPE
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "evt3_sample.raw"
 RATE = 10e6

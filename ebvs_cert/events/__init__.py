@@ -1,8 +1,21 @@
-"""Event data: types, readers and writers of camera formats, net counting in pixel kernels."""
+"""Event data: types, the EVT 3.0 core, EVT 2.x, readers and writers, counting in pixel kernels.
+
+Modules: :mod:`~.types` (event dtype, kernel boxes), :mod:`~.evt3` (the EVT 3.0 word rules and
+decoder), :mod:`~.evt2` (EVT 2.0 / 2.1), :mod:`~.header` (RAW headers, format detection),
+:mod:`~.readers`, :mod:`~.writers`, :mod:`~.windows` (counting primitives), :mod:`~.fused` and
+:mod:`~.evt3_table` (fused EVT 3.0 decode + count), :mod:`~.parallel` (the two-thread pass),
+:mod:`~.counting` (the public counting API), :mod:`~.streaming` (chunk-by-chunk counting for
+the runtime).
+"""
 
 from .counting import CountResult, count_arrays, count_arrays_numpy, count_file
-from .io import event_info, open_events, write_aedat4, write_evt3
+from .header import SENSOR_SIZES, detect_format, read_header
+from .readers import RawReader, StreamStats, decode_words, event_info, open_events
+from .streaming import evt3_stream_count, evt3_time_span, stream_count
 from .types import EVENT_DTYPE, KernelBox, kernel_lut, setup_kernels
+from .writers import encode_evt3, write_aedat4, write_evt3
 
-__all__ = ["CountResult", "count_arrays", "count_arrays_numpy", "count_file", "event_info", "open_events",
-           "write_aedat4", "write_evt3", "EVENT_DTYPE", "KernelBox", "kernel_lut", "setup_kernels"]
+__all__ = ["EVENT_DTYPE", "KernelBox", "kernel_lut", "setup_kernels", "count_file", "count_arrays",
+           "count_arrays_numpy", "CountResult", "open_events", "event_info", "write_evt3", "encode_evt3",
+           "decode_words", "RawReader", "StreamStats", "write_aedat4", "stream_count", "evt3_stream_count",
+           "evt3_time_span", "detect_format", "read_header", "SENSOR_SIZES"]

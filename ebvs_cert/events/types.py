@@ -25,12 +25,23 @@ __all__ = ["EVENT_DTYPE", "MAX_KERNELS", "KernelBox", "kernel_lut", "setup_kerne
 #: One event: time [us], pixel column and row, polarity (+1 ON, -1 OFF).
 EVENT_DTYPE = np.dtype([("t", "<i8"), ("x", "<u2"), ("y", "<u2"), ("p", "i1")])
 
+#: Kernels a look-up table holds (one bit each).
 MAX_KERNELS = 8
 
 
 @dataclass(frozen=True)
 class KernelBox:
-    """A rectangle of sensor pixels: x in [x0, x0 + width), y in [y0, y0 + height)."""
+    """A rectangle of sensor pixels: x in [x0, x0 + width), y in [y0, y0 + height).
+
+    A kernel of the paper (K1, K2 of eq. (5)) placed on the sensor.
+
+    Parameters
+    ----------
+    x0, y0 : int
+        Corner [px], non-negative.
+    width, height : int
+        Size [px], at least 1.
+    """
 
     x0: int
     y0: int
@@ -48,6 +59,13 @@ class KernelBox:
             raise KernelError(f"kernel size {self.width}x{self.height} must be at least 1x1")
 
     def check(self, width: int, height: int) -> None:
+        """Raise :class:`~ebvs_cert.exceptions.KernelError` unless the box lies on the sensor.
+
+        Parameters
+        ----------
+        width, height : int
+            Sensor size [px].
+        """
         if self.x0 + self.width > width or self.y0 + self.height > height:
             raise KernelError(
                 f"kernel {self.x0},{self.y0},{self.width}x{self.height} lies outside the "
@@ -56,7 +74,20 @@ class KernelBox:
 
 
 def kernel_lut(kernels: Sequence[KernelBox], width: int, height: int) -> np.ndarray:
-    """(height, width) uint8 bit mask: bit k set where kernel k covers the pixel."""
+    """Kernel look-up table: bit k set where kernel k covers the pixel.
+
+    Parameters
+    ----------
+    kernels : sequence of KernelBox
+        1 to :data:`MAX_KERNELS` kernels, on the sensor (they may overlap).
+    width, height : int
+        Sensor size [px].
+
+    Returns
+    -------
+    numpy.ndarray
+        (height, width) uint8 masks.
+    """
     if not kernels:
         raise KernelError("at least one kernel is needed")
     if len(kernels) > MAX_KERNELS:
