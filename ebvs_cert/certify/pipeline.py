@@ -1,0 +1,219 @@
+"""Certify any periodic linear system xdot = A(t) x: Floquet, a periodic P(t) by SDP, ISS gains.
+
+:func:`certify_ltv` is what ``ebvs-cert certify-ltv`` runs: Floquet analysis of the
+monodromy matrix, then (when A(t) is a trigonometric polynomial and the system is
+stable) the largest rate alpha certified by a periodic Lyapunov matrix P(t) of degree
+N, or a certificate at one given rate, Theorem 2's kappa against the exact kappa*, and
+optionally the ISS radii per unit disturbance (Corollary 2's setting).
+
+:func:`check_sdp_degree` refuses a degree whose SDP cannot fit the machine before any
+SDP is built: ``--degree 100`` on a 2 x 2 system ran out of 24 GB.
+
+Examples
+--------
+>>> res = certify_ltv("[[-1, 0], [0, -2]]", "pi", degree=0, alpha=0.5)
+>>> res.certified, res.status.startswith("certified")
+(True, True)
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+from ..exceptions import CertificationError, ConfigError
+from .iss import IssResult, iss_radius
+from .ltv import FloquetResult, PeriodicSystem, floquet, kappa_star
+from .lyapunov import (
+    DEFAULT_DEGREE,
+    LyapunovCertificate,
+    PeriodicLyapunovProblem,
+    RateSearch,
+    check_lyapunov_size,
+    max_certified_rate,
+)
+
+__all__ = ["LtvCertificate", "certify_ltv", "check_sdp_degree"]
+
+def check_sdp_degree(sys: PeriodicSystem, degree: int) -> None:
+    """Refuse a degree whose SDP would not fit in memory and time, before building it.
+
+    The limit is the library's one (:func:`~ebvs_cert.certify.lyapunov.check_lyapunov_size`,
+    measured on this project's 2-core, 24 GB machine), so the CLI refuses exactly what the
+    library would.
+
+    Parameters
+    ----------
+    sys : PeriodicSystem
+        The system to certify (its size and the trig degree of A(t) set the SDP's size).
+    degree : int
+        Degree N of P(t).
+
+    Raises
+    ------
+    ConfigError
+        If ``degree`` is not a non-negative integer, or the SDP is too large.
+    """
+    if isinstance(degree, bool) or not isinstance(degree, int) or degree < 0:
+        raise ConfigError(f"degree must be a non-negative integer, got {degree!r}")
+    check_lyapunov_size(sys.n, degree, sys.trig.degree if sys.trig is not None else 0)
+
+
+@dataclass(frozen=True)
+class LtvCertificate:
+    """What :func:`certify_ltv` found for one periodic system.
+
+    Attributes
+    ----------
+    system : PeriodicSystem
+        The system certified.
+    floquet : FloquetResult
+        Monodromy, multipliers and the exact rate alpha* = -ln rho(M) / T.
+    certificate : LyapunovCertificate or None
+        The periodic P(t) (at ``alpha`` or the best rate found); None when no SDP ran.
+    rate_search : RateSearch or None
+        The rate search (None when a rate was given or no SDP ran).
+    alpha : float or None
+        The rate asked for (None: the largest was searched).
+    kappa_star : float or None
+        Exact sup ||Phi(t, s)|| e^{alpha (t - s)} at the certified (or asked) rate, a lower
+        bound on any certificate's kappa.
+    iss : IssResult or None
+        ISS radii per unit disturbance along ``system.B`` (Corollary 2's setting).
+    solve_seconds : float
+        Wall time of the SDP part.
+    status : str
+        What was certified, or why not.
+    """
+
+    system: PeriodicSystem
+    floquet: FloquetResult
+    certificate: LyapunovCertificate | None
+    rate_search: RateSearch | None
+    alpha: float | None
+    kappa_star: float | None
+    iss: IssResult | None
+    solve_seconds: float
+    status: str
+
+    @property
+    def certified(self) -> bool:
+        """Whether a verified P(t) certifies exponential stability."""
+        if self.rate_search is not None:
+            return self.rate_search.certified
+        return self.certificate is not None and self.certificate.certified
+
+    @property
+    def certified_rate(self) -> float | None:
+        """The certified rate alpha (None if not certified)."""
+        if not self.certified or self.certificate is None:
+            return None
+        return self.certificate.rate
+
+    @property
+    def kappa(self) -> float | None:
+        """kappa of the certificate, ||x(t)|| <= kappa e^{-alpha (t - s)} ||x(s)|| (None if not certified)."""
+        return self.certificate.kappa if self.certified and self.certificate is not None else None
+
+    @property
+    def kappa_alpha(self) -> float | None:
+        """The rate at which ``kappa`` and ``kappa_star`` are given."""
+        return self.alpha if self.alpha is not None else self.certified_rate
+
+    def to_dict(self) -> dict[str, Any]:
+        """Everything as plain data (what ``ebvs-cert certify-ltv --json`` prints).
+
+        Returns
+        -------
+        dict
+            The Floquet results, ``certified``, ``certified_rate``, ``kappa``, ``status``,
+            ``certificate``, ``solve_seconds``, and where they apply ``kappa_alpha``,
+            ``tried``, ``kappa_star`` and ``iss_per_unit``.
+        """
+        out: dict[str, Any] = self.floquet.to_dict()
+        out.update(certified=self.certified, certified_rate=self.certified_rate, kappa=self.kappa)
+        if self.system.trig is not None:
+            out["kappa_alpha"] = self.kappa_alpha
+        out["status"] = self.status
+        if self.system.trig is not None:
+            out["certificate"] = self.certificate.to_dict() if self.certificate is not None else None
+        if self.rate_search is not None:
+            out["tried"] = [list(x) for x in self.rate_search.tried]
+        out["solve_seconds"] = self.solve_seconds
+        if self.kappa_star is not None:
+            out["kappa_star"] = self.kappa_star
+        if self.iss is not None:
+            out["iss_per_unit"] = {"certified_radius": self.iss.certified_radius,
+                                   "exact_gain": self.iss.gamma_pp,
+                                   "worst_case_lower": self.iss.worst_case_lower,
+                                   "status": self.iss.status}
+        return out
+
+
+def certify_ltv(system: Any, period: Any = None, B: Any = None, degree: int = DEFAULT_DEGREE,
+                alpha: float | None = None, iss: bool = False) -> LtvCertificate:
+    """Floquet analysis and a periodic Lyapunov certificate of xdot = A(t) x.
+
+    Parameters
+    ----------
+    system : PeriodicSystem or str or sympy.Matrix
+        The system, or A(t) as a sympy matrix (or its string) in ``t``.
+    period : str or float, optional
+        The period (a sympy expression such as ``"pi"``); needed when ``system`` is a matrix.
+    B : str or array_like, optional
+        Disturbance input column(s) for the ISS gains (default: the last unit vector);
+        only with a matrix ``system``.
+    degree : int
+        Degree N of the trigonometric polynomial P(t); refused by :func:`check_sdp_degree`
+        when the SDP would not fit the machine.
+    alpha : float, optional
+        Certify this rate; None searches the largest certifiable rate below alpha*.
+    iss : bool
+        Also compute the ISS radii per unit disturbance along B.
+
+    Returns
+    -------
+    LtvCertificate
+        ``certified`` False (with the reason in ``status``) for an unstable or marginal
+        system, a failed SDP, or an A(t) that is not a trigonometric polynomial (Floquet only).
+
+    Raises
+    ------
+    PeriodicSystemError
+        If the matrix or period is malformed.
+    CertificationError
+        If ``degree`` or ``alpha`` is invalid.
+    """
+    if isinstance(system, PeriodicSystem):
+        if period is not None or B is not None:
+            raise CertificationError("period and B come with the PeriodicSystem; give only the system")
+        sys_ = system
+    else:
+        if period is None:
+            raise CertificationError("a matrix A(t) needs its period")
+        sys_ = PeriodicSystem.from_sympy(system, period, B=B)
+    if alpha is not None and not math.isfinite(alpha):
+        raise CertificationError(f"alpha must be finite, got {alpha}")
+    if sys_.trig is not None:
+        check_sdp_degree(sys_, degree)
+    fl = floquet(sys_)
+    t0 = time.perf_counter()
+    cert: LyapunovCertificate | None = None
+    rs: RateSearch | None = None
+    if sys_.trig is None:
+        status = (f"{fl.status}; A(t) is not a trigonometric polynomial in t, so only Floquet "
+                  "analysis is available")
+    elif alpha is not None:
+        cert = PeriodicLyapunovProblem(sys_, degree).solve(alpha) if fl.stable else None
+        status = cert.status if cert is not None else f"not certified: {fl.status}"
+    else:
+        rs = max_certified_rate(sys_, degree=degree, fl=fl)
+        cert, status = rs.best, rs.status
+    solve_seconds = time.perf_counter() - t0
+    k_alpha = alpha if alpha is not None else (rs.rate if rs is not None else None)
+    ks = kappa_star(sys_, k_alpha) if (k_alpha is not None and fl.stable and sys_.trig is not None) else None
+    res_iss = iss_radius(sys_, 1.0, degree=degree) if (iss and fl.stable and sys_.trig is not None) else None
+    return LtvCertificate(system=sys_, floquet=fl, certificate=cert, rate_search=rs, alpha=alpha,
+                          kappa_star=ks, iss=res_iss, solve_seconds=solve_seconds, status=status)

@@ -1,0 +1,181 @@
+"""``ebvs-cert certify``, ``certify-ltv``, ``stability-map`` and ``robust``: the certificates.
+
+Each ends in exit code 0 when it certified and 1 (the reason on stderr) when it ran but
+did not; a degree whose SDP cannot fit the machine is refused before anything runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+import numpy as np
+
+from ..certify.ltv import PeriodicSystem
+from ..certify.maps import plot_stability_map, stability_map
+from ..certify.orbit import certify_setup, orbit_system
+from ..certify.pipeline import certify_ltv, check_sdp_degree
+from ..certify.robust import box_certificate, certified_region_of_attraction, sampled_region_of_attraction
+from ..exceptions import CertificationError
+from .common import check_figure_path, load_cli_setup, not_certified, print_json, print_table, progress
+
+__all__ = ["cmd_certify", "cmd_certify_ltv", "cmd_stability_map", "cmd_robust", "print_certificate_table"]
+
+
+def cmd_certify(args: argparse.Namespace) -> int:
+    """Certify the orbit of the setup: Floquet, the largest certified rate, kappa, ISS radii.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``config``, ``degree``, ``no_iss`` and ``json``.
+
+    Returns
+    -------
+    int
+        0 certified, 1 not certified.
+    """
+    setup = load_cli_setup(args)
+    check_sdp_degree(orbit_system(setup, fast=True), args.degree)
+    steps = f"certify: Floquet, SDP of degree {args.degree}" + ("" if args.no_iss else ", ISS radii")
+    with progress(steps, enabled=not args.json):
+        res = certify_setup(setup, degree=args.degree, iss=not args.no_iss)
+    out = res.to_dict()
+    out["setup"] = {"p1": setup.plant.p1_fwd, "a": setup.orbit.a, "omega": setup.orbit.omega,
+                    "K": setup.control.K, "delta": setup.delta, "degree": args.degree}
+    if args.json:
+        print_json(out)
+    else:
+        print_certificate_table(out)
+    return 0 if res.certified else not_certified(out["status"])
+
+
+def _g(v: float | None) -> str:
+    return "-" if v is None else f"{v:.6g}"
+
+
+def print_certificate_table(out: dict[str, Any]) -> None:
+    """Print ``SetupCertificate.to_dict()`` as the readable ``certify`` report.
+
+    Parameters
+    ----------
+    out : dict
+        What :meth:`~ebvs_cert.certify.orbit.SetupCertificate.to_dict` returns.
+    """
+    mult = ", ".join(f"{re:.6g}" + (f"{im:+.3g}j" if im else "") for re, im in out["floquet_multipliers"])
+    print(f"Floquet multipliers      {mult}")
+    print(f"Floquet rate alpha*      {out['floquet_rate']:.6g}")
+    rate = out["certified_rate"]
+    print(f"certified rate           {_g(rate)}"
+          + (f"  ({out['certified_fraction_of_floquet']:.4f} of alpha*)" if rate else ""))
+    print(f"status                   {out['status']}")
+    k = out["kappa"]
+    print(f"kappa at alpha={k['alpha']:.6g}  periodic P: {_g(k['value'])}   exact kappa*: {k['kappa_star']:.6g}"
+          f"   Corollary 1: {k['paper_kappa']:.6g}")
+    c = out["constant_P"]
+    print(f"Corollary 1 (constant P) alpha = {c['alpha']:.6g}, kappa = {c['kappa']:.6g}, "
+          f"mu = {c['mu']:.6g}, delta = {c['delta']:.4g} <= delta_dagger = {c['delta_dagger']:.4g}")
+    iss = out["iss"]
+    if iss:
+        print(f"ISS radius (|d| <= {iss['disturbance_bound']:.4g}):  paper {_g(iss['paper_bound'])}   "
+              f"certified {_g(iss['certified_radius'])}   exact gain {_g(iss['exact_gain_radius'])}   "
+              f"simulated worst case {_g(iss['worst_case_lower'])}")
+    print("time [s]                 " + ", ".join(f"{k} {v:.2f}" for k, v in out["seconds"].items()))
+
+
+def cmd_certify_ltv(args: argparse.Namespace) -> int:
+    """Floquet analysis and a periodic certificate of any xdot = A(t) x (:func:`certify_ltv`).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``matrix``, ``period``, ``b``, ``degree``, ``alpha``, ``iss`` and ``json``.
+
+    Returns
+    -------
+    int
+        0 certified, 1 not certified (unstable, failed SDP, or Floquet only).
+    """
+    system = PeriodicSystem.from_sympy(args.matrix, args.period, B=args.b)
+    if system.trig is not None:
+        check_sdp_degree(system, args.degree)  # before anything runs
+    with progress(f"certify-ltv: Floquet, SDP of degree {args.degree}" + (", ISS gains" if args.iss else ""),
+                  enabled=not args.json):
+        res = certify_ltv(system, degree=args.degree, alpha=args.alpha, iss=args.iss)
+    out = res.to_dict()
+    if args.json:
+        print_json(out)
+    else:
+        print_table("periodic system", {k: v for k, v in out.items()
+                                         if k not in ("certificate", "tried", "floquet_exponents")})
+    return 0 if res.certified else not_certified(res.status)
+
+
+def cmd_stability_map(args: argparse.Namespace) -> int:
+    """Floquet-rate maps over (omega, delta) and (omega, a), written as a figure.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``out``, ``config``, ``omega``, ``delta``, ``amplitude``, ``n``, ``sdp_n`` and ``json``.
+
+    Returns
+    -------
+    int
+        0.
+    """
+    setup = load_cli_setup(args)
+    path = check_figure_path(args.out, "--out")
+    m = stability_map(setup, omega=tuple(args.omega), delta=tuple(args.delta),
+                      amplitude=tuple(args.amplitude), n=args.n, sdp_n=args.sdp_n,
+                      progress=not args.json)
+    plot_stability_map(m, str(path), setup)
+    summary = {"out": str(path.resolve()), "grid": args.n, "seconds": m.seconds,
+               "floquet_rate_range": [float(m.rate.min()), float(m.rate.max())],
+               "stable_fraction": float((m.rate > 0).mean()),
+               "corollary1_fraction": float(m.corollary1.mean()),
+               "sdp_certified": int(np.isfinite(m.sdp_points[:, 2]).sum()) if len(m.sdp_points) else 0,
+               "sdp_points": int(len(m.sdp_points))}
+    if args.json:
+        print_json({**summary, "map": m.to_dict()})
+    else:
+        print_table(f"stability map, written to {summary['out']}", summary)
+    return 0
+
+
+def cmd_robust(args: argparse.Namespace) -> int:
+    """One P(t) for a (p1, K) box; with ``--roa`` the certified (and sampled) region of attraction.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``config``, ``p1``, ``K``, ``degree``, ``roa``, ``samples`` and ``json``.
+
+    Returns
+    -------
+    int
+        0 certified, 1 the box (or the region of attraction) not certified.
+    """
+    setup = load_cli_setup(args)
+    check_sdp_degree(orbit_system(setup, fast=True), args.degree)
+    with progress(f"robust: common P(t) of degree {args.degree} over the box", enabled=not args.json):
+        box = box_certificate(setup, p1_range=tuple(args.p1) if args.p1 else None,
+                              K_range=tuple(args.K) if args.K else None, degree=args.degree)
+    out: dict[str, Any] = {"box": box.to_dict()}
+    reasons = [] if box.certified else [f"box: {box.status}"]
+    if args.roa:
+        try:
+            with progress("robust: certified region of attraction", enabled=not args.json):
+                out["roa_certified"] = certified_region_of_attraction(setup, degree=args.degree).to_dict()
+        except CertificationError as exc:  # the orbit is unstable or no certificate was found
+            out["roa_certified"] = {"certified": False, "status": str(exc)}
+            reasons.append(f"region of attraction: {exc}")
+        if args.samples:
+            sr = sampled_region_of_attraction(setup, n_angles=args.samples, progress=not args.json)
+            out["roa_sampled"] = sr.to_dict()
+    if args.json:
+        print_json(out)
+    else:
+        for k, v in out.items():
+            print_table(k, {kk: vv for kk, vv in v.items() if kk not in ("angles", "radius_per_direction")})
+    return not_certified("; ".join(reasons)) if reasons else 0

@@ -1,0 +1,178 @@
+"""``ebvs-cert certify``, ``certify-ltv``, ``stability-map`` and ``robust``."""
+
+import json
+
+import pytest
+
+from ebvs_cert.cli.main import main
+
+MATHIEU = "[[0, 1], [-(2.5 - 2*1.0*cos(2*t)), -0.2]]"
+UNSTABLE = "[[-1 + 1.5*cos(t)**2, 1 - 1.5*sin(t)*cos(t)], [-1 - 1.5*sin(t)*cos(t), -1 + 1.5*sin(t)**2]]"
+
+
+def run_json(capsys, *argv):
+    rc = main(list(argv))
+    out = capsys.readouterr().out
+    return rc, json.loads(out)
+
+
+def one_line_error(capsys):
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith("ebvs-cert: error: ") and "Traceback" not in err
+    return err
+
+
+def test_certify_json(capsys):
+    rc, data = run_json(capsys, "certify", "--json")
+    assert rc == 0
+    assert data["constant_P"]["alpha"] == pytest.approx(0.116941, rel=5e-6)
+
+
+def test_bad_config_exit_code(tmp_path, capsys):
+    f = tmp_path / "x.toml"
+    f.write_text("[orbit]\nzz = 1\n")
+    assert main(["certify", "--config", str(f)]) == 2
+    assert "unknown key" in capsys.readouterr().err
+
+
+def test_certify_json_acceptance(capsys):
+    """Issue 3 acceptance on the paper's setup."""
+    rc, d = run_json(capsys, "certify", "--json")
+    assert rc == 0
+    assert d["certified"] is True
+    assert d["certified_rate"] >= 0.99 * d["floquet_rate"]
+    assert d["certified_rate"] < d["floquet_rate"]
+    assert [round(m[0], 4) for m in d["floquet_multipliers"]] == [0.8738, 0.1716]
+    k = d["kappa"]
+    assert k["alpha"] == pytest.approx(0.116941, rel=5e-6)
+    assert k["kappa_star"] <= k["value"] < 0.6 * 2.638806
+    iss = d["iss"]
+    assert iss["paper_bound"] / iss["certified_radius"] >= 8
+    assert iss["certified_radius"] >= iss["worst_case_lower"]
+    assert d["constant_P"]["kappa"] == pytest.approx(2.638806, rel=5e-6)
+
+
+def test_certify_ltv_mathieu_json(capsys):
+    rc, d = run_json(capsys, "certify-ltv", "--matrix", "[[0, 1], [-(2.5 - 2*1.0*cos(2*t)), -0.2]]",
+                     "--period", "pi", "--json")
+    assert rc == 0
+    for key in ("floquet_multipliers", "floquet_rate", "certified", "certified_rate", "kappa",
+                "status", "solve_seconds"):
+        assert key in d
+    assert all(len(m) == 2 for m in d["floquet_multipliers"])
+    assert d["floquet_rate"] == pytest.approx(0.1, rel=1e-9)  # complex pair: rate = c/2 exactly
+    assert d["certified"] and d["certified_rate"] < d["floquet_rate"]
+
+
+def test_certify_ltv_unstable_not_certified(capsys):
+    rc, d = run_json(capsys, "certify-ltv", "--matrix",
+                     "[[-1 + 1.5*cos(t)**2, 1 - 1.5*sin(t)*cos(t)], [-1 - 1.5*sin(t)*cos(t), -1 + 1.5*sin(t)**2]]",
+                     "--period", "pi", "--json")
+    assert rc == 1 and d["certified"] is False and d["certified_rate"] is None  # issue 9: exit 1
+    assert "unstable" in d["status"]
+
+
+def test_certify_ltv_bad_matrix(capsys):
+    assert main(["certify-ltv", "--matrix", "[[0, 1], [-q, 0]]", "--period", "pi"]) == 2
+    assert "substitute numbers" in capsys.readouterr().err
+
+
+def test_stability_map_cli(tmp_path, capsys):
+    out = tmp_path / "m.png"
+    rc, d = run_json(capsys, "stability-map", "--out", str(out), "--n", "5", "--sdp-n", "0", "--json")
+    assert rc == 0 and out.exists() and d["grid"] == 5
+
+
+def test_robust_cli(capsys):
+    rc, d = run_json(capsys, "robust", "--roa", "--json")
+    assert rc == 0 and d["box"]["certified"] and d["roa_certified"]["ball_radius"] > 0
+
+
+def test_certify_ltv_unstable_exit_1_with_reason(capsys):
+    """Not certified: exit 1 and the reason on stderr (also without --json)."""
+    assert main(["certify-ltv", "--matrix", UNSTABLE, "--period", "pi"]) == 1
+    err = capsys.readouterr().err
+    assert "ebvs-cert: not certified:" in err and "unstable" in err
+
+
+def test_certify_ltv_failed_certificate_exit_1(capsys):
+    """A rate above the Floquet rate cannot be certified: exit 1."""
+    rc, d = run_json(capsys, "certify-ltv", "--matrix", MATHIEU, "--period", "pi", "--alpha", "0.5",
+                     "--json")
+    assert rc == 1 and d["certified"] is False and d["kappa_alpha"] == 0.5
+
+
+def test_certify_ltv_not_trigonometric_exit_1(capsys):
+    rc, d = run_json(capsys, "certify-ltv", "--matrix", "[[-1, 0], [0, -1 + 0.5*sign(sin(2*t))]]",
+                     "--period", "pi", "--json")
+    assert rc == 1 and not d["certified"] and "only Floquet" in d["status"]
+
+
+def test_certify_degree_cap(capsys):
+    """--degree 100 ran out of 24 GB: refused up front, naming the limit."""
+    assert main(["certify", "--degree", "100"]) == 2
+    err = one_line_error(capsys)
+    assert "degree 100" in err and "degree <= 24 fits here" in err and "too large" in err
+
+
+def test_certify_ltv_degree_cap(capsys):
+    assert main(["certify-ltv", "--matrix", MATHIEU, "--period", "pi", "--degree", "40"]) == 2
+    assert "too large" in one_line_error(capsys)
+
+
+def test_robust_degree_cap(capsys):
+    assert main(["robust", "--degree", "31"]) == 2
+    assert "fits here" in one_line_error(capsys)
+
+
+def test_certify_negative_degree(capsys):
+    assert main(["certify", "--degree", "-1"]) == 2
+    assert "--degree" in one_line_error(capsys)
+
+
+def test_stability_map_n_zero(capsys):
+    assert main(["stability-map", "--n", "0"]) == 2
+    assert "--n: must be >= 2" in one_line_error(capsys)
+
+
+def test_stability_map_missing_folder_refused_up_front(capsys):
+    assert main(["stability-map", "--n", "3", "--sdp-n", "0", "--out", "/nonexistent_dir/m.png"]) == 2
+    assert "/nonexistent_dir does not exist" in one_line_error(capsys)
+
+
+def test_stability_map_reversed_omega(capsys):
+    assert main(["stability-map", "--omega", "5", "1"]) == 2
+    assert "--omega: LO must be below HI, got 5 1" in one_line_error(capsys)
+
+
+def test_stability_map_negative_delta(capsys):
+    assert main(["stability-map", "--delta", "-1", "1"]) == 2
+    assert "must be positive" in one_line_error(capsys)
+
+
+def test_stability_map_without_extension_reports_png(tmp_path, capsys):
+    """--out FILE writes FILE.png and says so."""
+    rc, d = run_json(capsys, "stability-map", "--out", str(tmp_path / "m"), "--n", "2", "--sdp-n", "0",
+                     "--json")
+    assert rc == 0 and (tmp_path / "m.png").exists() and d["out"] == str((tmp_path / "m.png").resolve())
+
+
+def test_stability_map_default_out_states_where(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["stability-map", "--n", "2", "--sdp-n", "0"]) == 0
+    out = capsys.readouterr().out
+    assert str(tmp_path / "stability_map.png") in out and (tmp_path / "stability_map.png").exists()
+
+
+def test_robust_reversed_box(capsys):
+    assert main(["robust", "--p1", "5", "1"]) == 2
+    assert "LO must be at most HI" in one_line_error(capsys)
+
+
+def test_negative_pattern_parameter_in_config(tmp_path, capsys):
+    """sigma = -5.0 in a pattern (Pattern refuses it): one line, exit 2."""
+    f = tmp_path / "neg.toml"
+    f.write_text('[pattern_q]\nexpr = "-u**2/(2*sigma**2)"\nparams = { sigma = -5.0 }\n')
+    assert main(["certify", "--config", str(f)]) == 2
+    assert "sigma" in one_line_error(capsys)
