@@ -23,6 +23,7 @@ import hashlib
 import os
 import shutil
 import subprocess
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -45,13 +46,29 @@ __all__ = [
     "cache_dir",
 ]
 
+#: Compiler flags of the shared library (no ``main``).
 SHARED_FLAGS = ("-O2", "-shared", "-fPIC", "-DEBVS_NO_MAIN")
+#: Compiler flags of the standalone program.
 PROGRAM_FLAGS = ("-O2",)
 
 
 @dataclass(frozen=True)
 class GeneratedCode:
-    """Files written by :func:`generate`."""
+    """Files written by :func:`generate`.
+
+    Attributes
+    ----------
+    c_file, h_file : Path
+        The generated source and header.
+    function : str
+        Name of the CasADi function (and prefix of the wrappers).
+    inputs, outputs : tuple of str
+        Its input and output names.
+    parameters : dict of str to float
+        The baked parameter values of law (8) (empty when parametric).
+    parametric : bool
+        Whether the parameters are a fourth input.
+    """
 
     c_file: Path
     h_file: Path
@@ -62,13 +79,20 @@ class GeneratedCode:
     parametric: bool = False
 
     def to_dict(self) -> dict[str, Any]:
+        """The generated files and how to build them, JSON-ready.
+
+        Returns
+        -------
+        dict
+            Paths as strings, names, parameters and the ``cc`` command line.
+        """
         return {"c_file": str(self.c_file), "h_file": str(self.h_file), "function": self.function,
                 "inputs": list(self.inputs), "outputs": list(self.outputs),
                 "parameters": self.parameters, "parametric": self.parametric,
                 "build": f"cc -O2 {self.c_file.name} -lm -o {self.function}"}
 
 
-def _wrappers(name: str, F, parametric: bool) -> str:
+def _wrappers(name: str, F: Any, parametric: bool) -> str:
     sz_arg, sz_res, sz_iw, sz_w = F.sz_arg(), F.sz_res(), F.sz_iw(), F.sz_w()
     np_ = len(PARAM_NAMES)
     par_decl = ", const casadi_real* params" if parametric else ""
@@ -116,7 +140,29 @@ CASADI_SYMBOL_EXPORT int {name}_batch(const casadi_real* t, const casadi_real* x
 
 def generate(out_dir: str | Path, setup: Setup | None = None, parametric: bool = False,
              name: str = "ebvs_control") -> GeneratedCode:
-    """Write ``name.c`` and ``name.h`` for law (8) of ``setup`` into ``out_dir``."""
+    """Write ``name.c`` and ``name.h`` for law (8) of ``setup`` into ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Output folder (created if missing).
+    setup : Setup, optional
+        The setup whose law is generated; the paper's by default.
+    parametric : bool
+        Take the parameters of :data:`~ebvs_cert.model.control_law.PARAM_NAMES` as an input.
+    name : str
+        Name of the C function and of the files.
+
+    Returns
+    -------
+    GeneratedCode
+        The files written.
+
+    Raises
+    ------
+    CodegenError
+        If the output folder cannot be created.
+    """
     import casadi as ca
 
     setup = setup or paper_setup()
@@ -147,14 +193,20 @@ def generate(out_dir: str | Path, setup: Setup | None = None, parametric: bool =
 def find_compiler() -> str:
     """Path of the C compiler ($CC, then cc, gcc, clang).
 
+    Returns
+    -------
+    str
+        The compiler's full path.
+
     Raises
     ------
     CodegenError
         If none is found.
     """
     for cand in (os.environ.get("CC"), "cc", "gcc", "clang"):
-        if cand and shutil.which(cand):
-            return shutil.which(cand)
+        found = shutil.which(cand) if cand else None
+        if found:
+            return found
     raise CodegenError(
         "no C compiler found (looked for $CC, cc, gcc, clang); install one "
         "(e.g. 'apt-get install gcc') or set CC"
@@ -162,7 +214,13 @@ def find_compiler() -> str:
 
 
 def cache_dir() -> Path:
-    """Build cache: $EBVS_CERT_CACHE, else ~/.cache/ebvs_cert."""
+    """Build cache: $EBVS_CERT_CACHE, else ~/.cache/ebvs_cert.
+
+    Returns
+    -------
+    Path
+        The folder (created if missing).
+    """
     d = Path(os.environ.get("EBVS_CERT_CACHE", Path.home() / ".cache" / "ebvs_cert"))
     d.mkdir(parents=True, exist_ok=True)
     return d
@@ -172,7 +230,8 @@ def _build_key(source: bytes, compiler: str, flags: tuple[str, ...]) -> str:
     import casadi as ca
 
     h = hashlib.sha256()
-    for part in (source, ca.__version__.encode(), compiler.encode(), " ".join(flags).encode()):
+    version = str(getattr(ca, "__version__", "unknown"))  # casadi's stubs do not declare it
+    for part in (source, version.encode(), compiler.encode(), " ".join(flags).encode()):
         h.update(part)
         h.update(b"\0")
     return h.hexdigest()[:24]
@@ -198,22 +257,72 @@ def _compile(src: Path, flags: tuple[str, ...], suffix: str, libs: tuple[str, ..
 
 
 def compile_shared(gen: GeneratedCode) -> Path:
-    """Shared library of the generated code (cached by content hash)."""
+    """Shared library of the generated code (cached by content hash).
+
+    Parameters
+    ----------
+    gen : GeneratedCode
+        What :func:`generate` wrote.
+
+    Returns
+    -------
+    Path
+        The ``.so`` in :func:`cache_dir`.
+
+    Raises
+    ------
+    CodegenError
+        If no compiler is found or it fails.
+    """
     return _compile(gen.c_file, SHARED_FLAGS, ".so")
 
 
 def compile_program(gen: GeneratedCode) -> Path:
-    """Standalone program reading ``t xv_hat v_hat`` from stdin (cached by content hash)."""
+    """Standalone program reading ``t xv_hat v_hat`` from stdin (cached by content hash).
+
+    Parameters
+    ----------
+    gen : GeneratedCode
+        What :func:`generate` wrote (not parametric).
+
+    Returns
+    -------
+    Path
+        The executable in :func:`cache_dir`.
+
+    Raises
+    ------
+    CodegenError
+        If the code is parametric, no compiler is found or it fails.
+    """
     if gen.parametric:
         raise CodegenError("the standalone program is built from the baked (non-parametric) law")
     return _compile(gen.c_file, PROGRAM_FLAGS, "")
 
 
 class CompiledLaw:
-    """The compiled law loaded with ctypes: scalar calls and a C batch loop."""
+    """The compiled law (8) loaded with ctypes: scalar calls and a C batch loop.
+
+    Parameters
+    ----------
+    so_path : str or Path
+        The shared library.
+    name : str
+        Name of the generated function.
+    parametric : bool
+        Whether it takes the parameters as an input.
+    params : numpy.ndarray, optional
+        The parameter values, ordered as :data:`~ebvs_cert.model.control_law.PARAM_NAMES`
+        (required when parametric).
+
+    Raises
+    ------
+    CodegenError
+        If the library cannot be loaded or the parameters are missing.
+    """
 
     def __init__(self, so_path: str | Path, name: str = "ebvs_control", parametric: bool = False,
-                 params: np.ndarray | None = None):
+                 params: np.ndarray | None = None) -> None:
         self.path = Path(so_path)
         self.name = name
         self.parametric = parametric
@@ -231,22 +340,40 @@ class CompiledLaw:
         self._batch.argtypes = [pd, pd, pd, pd, ctypes.c_long, *extra]
         self._batch.restype = ctypes.c_int
         self._out = ctypes.c_double()
-        self._params = None
+        self._params: np.ndarray | None = None
         if parametric:
             if params is None or len(params) != len(PARAM_NAMES):
                 raise CodegenError(f"the parametric law needs {len(PARAM_NAMES)} parameters {PARAM_NAMES}")
             self._params = np.ascontiguousarray(params, dtype=float)
 
-    def _pp(self):
-        return (self._params.ctypes.data_as(ctypes.POINTER(ctypes.c_double)),) if self.parametric else ()
+    def _pp(self) -> tuple[Any, ...]:
+        if self._params is None:
+            return ()
+        return (self._params.ctypes.data_as(ctypes.POINTER(ctypes.c_double)),)
 
     def __call__(self, t: float, xv_hat: float, v_hat: float) -> float:
         if self._eval1(t, xv_hat, v_hat, ctypes.byref(self._out), *self._pp()):
             raise CodegenError("generated function returned an error")
         return self._out.value
 
-    def batch(self, t, xv_hat, v_hat) -> np.ndarray:
-        """u for arrays of inputs, evaluated by one C loop."""
+    def batch(self, t: Any, xv_hat: Any, v_hat: Any) -> np.ndarray:
+        """u for arrays of inputs, evaluated by one C loop.
+
+        Parameters
+        ----------
+        t, xv_hat, v_hat : array_like
+            Time [s] and the two estimates (broadcast together).
+
+        Returns
+        -------
+        numpy.ndarray
+            u, flattened.
+
+        Raises
+        ------
+        CodegenError
+            If the generated function reports an error.
+        """
         t, xv, v = (np.ascontiguousarray(np.broadcast_to(a, np.broadcast(t, xv_hat, v_hat).shape),
                                          dtype=float).ravel() for a in (t, xv_hat, v_hat))
         u = np.empty_like(t)
@@ -258,9 +385,27 @@ class CompiledLaw:
 
 
 def load(setup: Setup | None = None, out_dir: str | Path | None = None, parametric: bool = False) -> CompiledLaw:
-    """Generate, compile (cached) and load the controller of ``setup``."""
-    import tempfile
+    """Generate, compile (cached) and load the controller of ``setup``.
 
+    Parameters
+    ----------
+    setup : Setup, optional
+        The setup whose law (8) is compiled; the paper's by default.
+    out_dir : str or Path, optional
+        Where to keep the generated sources (a temporary folder by default).
+    parametric : bool
+        Compile the parametric variant and pass the setup's parameters at call time.
+
+    Returns
+    -------
+    CompiledLaw
+        The loaded controller.
+
+    Raises
+    ------
+    CodegenError
+        If generation, compilation or loading fails.
+    """
     setup = setup or paper_setup()
     with tempfile.TemporaryDirectory() as tmp:
         gen = generate(out_dir or tmp, setup, parametric=parametric)

@@ -16,7 +16,8 @@ Examples
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass, fields
 from functools import lru_cache
 from typing import Any
 
@@ -38,28 +39,56 @@ __all__ = [
     "corollary1_for_setup",
 ]
 
+#: Absolute tolerance of the quadrature of mu = int_0^T lambda_min(Q(t)) dt.
 QUAD_EPSABS = 1e-13
+#: Relative tolerance of that quadrature.
 QUAD_EPSREL = 1e-12
 
 
 def eta_dagger(p1: float, omega: float) -> float:
-    """eta_dagger = (1 + sqrt(1 + 4 p1^2 / w^2)) / p1^2 (Corollary 1)."""
+    """eta_dagger = (1 + sqrt(1 + 4 p1^2 / w^2)) / p1^2 (Corollary 1).
+
+    Parameters
+    ----------
+    p1 : float
+        Velocity damping [1/s].
+    omega : float
+        Orbit angular frequency [rad/s].
+
+    Returns
+    -------
+    float
+        The paper's choice of P[1, 1].
+    """
     return (1.0 + math.sqrt(1.0 + 4.0 * p1**2 / omega**2)) / p1**2
 
 
 def delta_dagger(p1: float, omega: float) -> float:
-    """delta_dagger = (sqrt(w^2 + 4 p1^2) - w) / (2 w) (Corollary 1)."""
+    """delta_dagger = (sqrt(w^2 + 4 p1^2) - w) / (2 w) (Corollary 1).
+
+    Parameters
+    ----------
+    p1 : float
+        Velocity damping [1/s].
+    omega : float
+        Orbit angular frequency [rad/s].
+
+    Returns
+    -------
+    float
+        The largest delta = K a^2 for which Corollary 1 applies.
+    """
     return (math.sqrt(omega**2 + 4.0 * p1**2) - omega) / (2.0 * omega)
 
 
 @lru_cache(maxsize=2)
-def _q_function(module: str = "math"):
+def _q_function(module: str = "math") -> Callable[..., Any]:
     Q = corollary1_Q()
     args = (T, SYM.p1, SYM.delta, SYM.omega, SYM.eta)
     return sp.lambdify(args, [Q[0, 0], Q[0, 1], Q[1, 1]], module)
 
 
-def _lambda_min_Q(t, p1: float, delta: float, omega: float, eta: float):
+def _lambda_min_Q(t: Any, p1: float, delta: float, omega: float, eta: float) -> Any:
     """lambda_min of the symmetric 2x2 Q(t) in closed form (scalar t: math, array t: numpy)."""
     if np.ndim(t):
         q11, q12, q22 = (np.asarray(q) + 0 * t for q in _q_function("numpy")(t, p1, delta, omega, eta))
@@ -70,7 +99,27 @@ def _lambda_min_Q(t, p1: float, delta: float, omega: float, eta: float):
 
 @dataclass(frozen=True)
 class ConstantPCertificate:
-    """Result of Corollary 1 (constant P = [[1, 1/p1], [1/p1, eta]])."""
+    """Result of Corollary 1 (constant P = [[1, 1/p1], [1/p1, eta]]).
+
+    Attributes
+    ----------
+    p1, omega, delta, eta : float
+        The inputs (delta = K a^2).
+    eta_dagger, delta_dagger : float
+        Corollary 1's thresholds.
+    period : float
+        T = pi / omega [s] of A(t).
+    mu : float
+        int_0^T lambda_min(Q(t)) dt.
+    alpha, kappa : float
+        The certified rate mu / (T lambda_max(P)) and transient constant.
+    lambda_min_P, lambda_max_P, min_lambda_Q : float
+        Eigenvalue bounds.
+    certified : bool
+        True when 0 < delta <= delta_dagger and mu > 0.
+    status : str
+        The verdict in words.
+    """
 
     p1: float
     omega: float
@@ -89,7 +138,30 @@ class ConstantPCertificate:
     status: str
 
     def to_dict(self) -> dict[str, Any]:
+        """Every field, JSON-ready.
+
+        Returns
+        -------
+        dict
+            ``{field: value}``; :meth:`from_dict` reads it back.
+        """
         return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> ConstantPCertificate:
+        """Read back :meth:`to_dict`.
+
+        Parameters
+        ----------
+        data : mapping
+            As :meth:`to_dict` returns it.
+
+        Returns
+        -------
+        ConstantPCertificate
+            Equal to the one written.
+        """
+        return cls(**{f.name: data[f.name] for f in fields(cls)})
 
 
 def corollary1(
@@ -112,6 +184,11 @@ def corollary1(
     -------
     ConstantPCertificate
         ``certified`` only when 0 < delta <= delta_dagger and mu > 0.
+
+    Raises
+    ------
+    CertificationError
+        If an input is not finite and positive, or P is not positive definite.
     """
     for name, v in (("p1", p1), ("a", a), ("omega", omega), ("K", K)):
         if not (math.isfinite(v) and v > 0):
@@ -126,7 +203,7 @@ def corollary1(
     if lam[0] <= 0:
         raise CertificationError(f"P is not positive definite for eta = {eta}; need eta > 1/p1^2")
 
-    def integrand(t):
+    def integrand(t: float) -> float:
         return _lambda_min_Q(t, p1, delta, omega, eta)
 
     # lambda_min(Q) touches 0 where cos(wt) = 0 (t = T/2): split there for accuracy.
@@ -163,13 +240,36 @@ def corollary1(
 
 
 def corollary1_for_setup(setup: Setup) -> ConstantPCertificate:
-    """Corollary 1 on ``setup`` (forward p1, as in the paper)."""
+    """Corollary 1 on ``setup`` (forward p1, as in the paper).
+
+    Parameters
+    ----------
+    setup : Setup
+        Plant, orbit and gain.
+
+    Returns
+    -------
+    ConstantPCertificate
+        As :func:`corollary1`.
+    """
     return corollary1(setup.plant.p1_fwd, setup.orbit.a, setup.orbit.omega, setup.control.K)
 
 
 @dataclass(frozen=True)
 class Corollary2Bound:
-    """ISS bound of Corollary 2: limsup ||xi|| <= (kappa K / alpha) (h eps_l + v eps_q + eps_q eps_l)."""
+    """ISS bound of Corollary 2: limsup ||xi|| <= (kappa K / alpha) (h eps_l + v eps_q + eps_q eps_l).
+
+    Attributes
+    ----------
+    value : float
+        The bound on the asymptotic orbit error.
+    disturbance_bound : float
+        d_max = K (h eps_l + v eps_q + eps_q eps_l).
+    gain : float
+        kappa / alpha.
+    inputs : dict of str to float
+        kappa, alpha, K and the envelope.
+    """
 
     value: float
     disturbance_bound: float
@@ -177,11 +277,51 @@ class Corollary2Bound:
     inputs: dict[str, float]
 
     def to_dict(self) -> dict[str, Any]:
+        """Every field, JSON-ready.
+
+        Returns
+        -------
+        dict
+            ``{field: value}``; :meth:`from_dict` reads it back.
+        """
         return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Corollary2Bound:
+        """Read back :meth:`to_dict`.
+
+        Parameters
+        ----------
+        data : mapping
+            As :meth:`to_dict` returns it.
+
+        Returns
+        -------
+        Corollary2Bound
+            Equal to the one written.
+        """
+        return cls(value=float(data["value"]), disturbance_bound=float(data["disturbance_bound"]),
+                   gain=float(data["gain"]), inputs={k: float(v) for k, v in data["inputs"].items()})
 
 
 def corollary2(kappa: float, alpha: float, K: float, envelope: IssEnvelope) -> Corollary2Bound:
     """Corollary 2's asymptotic bound on the orbit error.
+
+    Parameters
+    ----------
+    kappa : float
+        Transient constant of the exponential certificate.
+    alpha : float
+        Its rate [1/s].
+    K : float
+        Gain of law (8).
+    envelope : IssEnvelope
+        h_max, v_max, eps_q, eps_l.
+
+    Returns
+    -------
+    Corollary2Bound
+        (kappa K / alpha) (h_max eps_l + v_max eps_q + eps_q eps_l).
 
     Raises
     ------

@@ -23,35 +23,72 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 import cvxpy as cp
 import numpy as np
-import scipy.integrate
-import scipy.optimize
 
 from ..exceptions import CertificationError
-from .ltv import ATOL, RTOL, PeriodicSystem, floquet, transition_grid
-from .lyapunov import _require_trig, solve_status
-from .trigsdp import TrigPoly, gram_constraint, gram_lower_bound
+from .certificate import periodic_matrix, solve_status
+from .fourier import TrigMatrix
+from .ltv import PeriodicSystem, floquet, require_trig
+from .peak import PeakToPeak, peak_to_peak_gain, simulate_worst_case
+from .trigsdp import TrigPoly, check_sdp_size, gram_constraint, gram_lower_bound, gram_side
 
 __all__ = [
     "EllipsoidCertificate",
     "PeakToPeak",
     "IssResult",
     "invariant_ellipsoid",
+    "check_ellipsoid_size",
     "peak_to_peak_gain",
     "simulate_worst_case",
     "iss_radius",
 ]
 
+#: Margin of the ellipsoid's matrix inequality.
 ELLIPSOID_MARGIN = 1e-6
+#: Points per period of the ellipsoid's grid check.
+ELLIPSOID_GRID = 2048
+
+
+def _optional(v: Any) -> float | None:
+    return None if v is None else float(v)
 
 
 @dataclass(frozen=True)
 class EllipsoidCertificate:
-    """Periodic invariant ellipsoid {xi : xi^T P(t) xi <= 1} per unit disturbance."""
+    """Periodic invariant ellipsoid {xi : xi^T P(t) xi <= 1} per unit disturbance.
+
+    ``cert.P(t)`` is its P at time t [s] (``P_theta`` the coefficients in theta = 2 pi t / T).
+
+    Attributes
+    ----------
+    certified : bool
+        True when the SDP was optimal and the Gram proof and grid check passed.
+    radius_per_unit : float or None
+        limsup ||xi|| <= radius_per_unit * d_max.
+    beta : float or None
+        The S-procedure multiplier used.
+    degree : int
+        Degree of P(theta).
+    p_min : float or None
+        Proved lower bound of lambda_min(P(t)).
+    margin_grid, margin_gram : float or None
+        Verified margins of the matrix inequality.
+    solver_status : str
+        cvxpy's status.
+    seconds : float
+        Time taken.
+    status : str
+        The verdict in words.
+    P_theta : TrigMatrix or None
+        P as a polynomial in theta.
+    period : float
+        T [s] of the system.
+    """
 
     certified: bool
     radius_per_unit: float | None
@@ -63,16 +100,94 @@ class EllipsoidCertificate:
     solver_status: str
     seconds: float
     status: str
+    P_theta: TrigMatrix | None = field(default=None, repr=False)
+    period: float = 1.0
+
+    def P(self, t: Any) -> np.ndarray:
+        """The ellipsoid's P(t) at times t in seconds.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (n, n) for a scalar t, (len(t), n, n) for an array.
+
+        Raises
+        ------
+        CertificationError
+            If the SDP returned no P.
+        """
+        return periodic_matrix(self.P_theta, self.period, t)
 
     def to_dict(self) -> dict[str, Any]:
-        return dict(self.__dict__)
+        """The certificate as plain numbers and lists, JSON-ready.
+
+        Returns
+        -------
+        dict
+            Every field; ``P_theta`` as coefficient lists (None without a solution).
+        """
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        out["P_theta"] = None if self.P_theta is None else self.P_theta.to_dict()
+        return out
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> EllipsoidCertificate:
+        """Read back :meth:`to_dict`.
+
+        Parameters
+        ----------
+        data : mapping
+            As :meth:`to_dict` returns it.
+
+        Returns
+        -------
+        EllipsoidCertificate
+            Equal to the one written.
+        """
+        P = data.get("P_theta")
+        return cls(
+            certified=bool(data["certified"]), radius_per_unit=_optional(data["radius_per_unit"]),
+            beta=_optional(data["beta"]), degree=int(data["degree"]), p_min=_optional(data["p_min"]),
+            margin_grid=_optional(data["margin_grid"]), margin_gram=_optional(data["margin_gram"]),
+            solver_status=str(data["solver_status"]), seconds=float(data["seconds"]),
+            status=str(data["status"]), P_theta=None if P is None else TrigMatrix.from_dict(P),
+            period=float(data.get("period", 1.0)),
+        )
+
+
+def check_ellipsoid_size(n: int, degree: int, a_degree: int = 1) -> None:
+    """Refuse an invariant-ellipsoid SDP too large to solve here (before building it).
+
+    Parameters
+    ----------
+    n : int
+        State dimension.
+    degree : int
+        Degree of P(theta).
+    a_degree : int
+        Degree of A(theta) (1 for the paper's linearisation).
+
+    Raises
+    ------
+    ConfigError
+        If the estimated size exceeds :data:`~ebvs_cert.certify.trigsdp.MAX_SDP_COST`.
+    """
+    check_sdp_size([gram_side(degree + a_degree, n + 1), gram_side(degree, n)], n,
+                   f"an invariant-ellipsoid SDP of degree {degree} on {n} states")
 
 
 class _EllipsoidProblem:
     def __init__(self, sys: PeriodicSystem, degree: int, b: np.ndarray) -> None:
         n = sys.n
+        trig = require_trig(sys)
+        check_ellipsoid_size(n, degree, trig.degree)
         self.sys, self.degree, self.n = sys, degree, n
-        self.A = TrigPoly.from_trig_matrix(_require_trig(sys))
+        self.A = TrigPoly.from_trig_matrix(trig)
         self.w = 2 * math.pi / sys.period
         self.b = b.reshape(n, 1)
         self.beta = cp.Parameter(nonneg=True, name="beta")
@@ -84,18 +199,18 @@ class _EllipsoidProblem:
         self.X2, c2, self.m2 = gram_constraint(P.add_constant(-self.p * np.eye(n)), n)
         self.problem = cp.Problem(cp.Maximize(self.p), c1 + c2 + [self.p >= 0])
 
-    def _blocks(self, P: TrigPoly, beta, margin: float = ELLIPSOID_MARGIN) -> TrigPoly:
+    def _blocks(self, P: TrigPoly, beta: Any, margin: float = ELLIPSOID_MARGIN) -> TrigPoly:
         """-[[A^T P + P A + w P' + beta P, P b], [b^T P, -beta]] - margin I."""
         n = self.n
         TL = -(self.A.T() @ P + P @ self.A + P.derivative().scale(self.w) + P.scale(beta))
         TR = -(P @ TrigPoly({0: self.b}, (n, 1)))
         keys = set(TL.coeffs) | set(TR.coeffs) | {0}
         numeric = all(isinstance(v, np.ndarray) for v in list(TL.coeffs.values()) + list(TR.coeffs.values()))
-        coeffs = {}
+        coeffs: dict[int, Any] = {}
         for q in keys:
             tl = TL.coeffs.get(q, np.zeros((n, n)))
             tr = TR.coeffs.get(q, np.zeros((n, 1)))
-            br = np.zeros((1, 1))
+            br: Any = np.zeros((1, 1))
             if q == 0:
                 br = beta * np.ones((1, 1)) if numeric else cp.reshape(beta, (1, 1), order="C")
                 tl = tl - margin * np.eye(n)
@@ -110,19 +225,21 @@ class _EllipsoidProblem:
         t0 = time.perf_counter()
         self.beta.value = float(beta)
         status = solve_status(self.problem)
-        if status != cp.OPTIMAL or self.p.value is None or self.p.value <= 0:
+        if status != cp.OPTIMAL or self.p.value is None or float(np.asarray(self.p.value)) <= 0:
             return EllipsoidCertificate(False, None, float(beta), self.degree, None, None, None, status,
                                         time.perf_counter() - t0,
-                                        f"no invariant ellipsoid at beta = {beta:.4g} ({status})")
+                                        f"no invariant ellipsoid at beta = {beta:.4g} ({status})",
+                                        period=self.sys.period)
         P = TrigPoly({i: v.value for i, v in self.Pvars.items()}, (self.n, self.n)).value()
-        p = float(self.p.value)
+        p = float(np.asarray(self.p.value))
         M = self._blocks(P, float(beta), margin=0.0)
         lb_dec = gram_lower_bound(M.add_constant(-ELLIPSOID_MARGIN * np.eye(self.n + 1)),
-                                  self.X1.value, self.m1, self.n + 1) + ELLIPSOID_MARGIN
-        lb_low = gram_lower_bound(P.add_constant(-p * np.eye(self.n)), self.X2.value, self.m2, self.n)
+                                  np.asarray(self.X1.value), self.m1, self.n + 1) + ELLIPSOID_MARGIN
+        lb_low = gram_lower_bound(P.add_constant(-p * np.eye(self.n)), np.asarray(self.X2.value), self.m2,
+                                  self.n)
         p_min = p + min(lb_low, 0.0)
         # grid check with A(t) from the system itself
-        th = np.arange(2048) * (2 * math.pi / 2048)
+        th = np.arange(ELLIPSOID_GRID) * (2 * math.pi / ELLIPSOID_GRID)
         Pg = P.to_trig_matrix()(th)
         dPg = P.derivative().to_trig_matrix()(th) * self.w
         Ag = np.stack([self.sys.A(x / self.w) for x in th])
@@ -136,13 +253,16 @@ class _EllipsoidProblem:
         p_min = min(p_min, grid_pmin)
         ok = margin_grid >= 0 and lb_dec > 0 and p_min > 0
         sec = time.perf_counter() - t0
+        Pm = P.to_trig_matrix()
         if not ok:
             return EllipsoidCertificate(False, None, float(beta), self.degree, p_min, margin_grid, lb_dec,
-                                        status, sec, "invariant ellipsoid failed verification")
+                                        status, sec, "invariant ellipsoid failed verification",
+                                        P_theta=Pm, period=self.sys.period)
         r = 1.0 / math.sqrt(p_min)
         return EllipsoidCertificate(True, r, float(beta), self.degree, p_min, margin_grid, lb_dec, status,
                                     sec, f"certified: invariant ellipsoid, radius {r:.6g} per unit "
-                                         f"disturbance (beta = {beta:.4g}, degree {self.degree})")
+                                         f"disturbance (beta = {beta:.4g}, degree {self.degree})",
+                                    P_theta=Pm, period=self.sys.period)
 
 
 def invariant_ellipsoid(sys: PeriodicSystem, degree: int = 4, b: np.ndarray | None = None,
@@ -151,12 +271,35 @@ def invariant_ellipsoid(sys: PeriodicSystem, degree: int = 4, b: np.ndarray | No
     """Smallest certified invariant-ellipsoid radius, golden-section search over beta.
 
     beta ranges over (0, 2 alpha_star) by default: a larger beta cannot be met.
+
+    Parameters
+    ----------
+    sys : PeriodicSystem
+        The error dynamics (with exact Fourier coefficients).
+    degree : int
+        Degree of P(theta).
+    b : numpy.ndarray, optional
+        Disturbance direction; the system's B by default.
+    beta_range : tuple of float, optional
+        Search interval of beta.
+    iters : int
+        Golden-section steps.
+
+    Returns
+    -------
+    EllipsoidCertificate
+        The smallest certified radius found (``P(t)`` its matrix), or why none was.
+
+    Raises
+    ------
+    ConfigError
+        If the SDP of this degree is too large to solve here.
     """
     b = sys.B[:, 0] if b is None else np.asarray(b, dtype=float)
     fl = floquet(sys)
     if not fl.stable:
         return EllipsoidCertificate(False, None, None, degree, None, None, None, "skipped", 0.0,
-                                    f"not certified: {fl.status}")
+                                    f"not certified: {fl.status}", period=sys.period)
     prob = _EllipsoidProblem(sys, degree, b)
     lo, hi = beta_range or (0.02 * fl.rate, 1.98 * fl.rate)
     cache: dict[float, EllipsoidCertificate] = {}
@@ -165,7 +308,7 @@ def invariant_ellipsoid(sys: PeriodicSystem, degree: int = 4, b: np.ndarray | No
         if beta not in cache:
             cache[beta] = prob.solve(beta)
         c = cache[beta]
-        return c.radius_per_unit if c.certified else math.inf
+        return c.radius_per_unit if c.certified and c.radius_per_unit is not None else math.inf
 
     g = (math.sqrt(5) - 1) / 2
     a, d = lo, hi
@@ -185,156 +328,35 @@ def invariant_ellipsoid(sys: PeriodicSystem, degree: int = 4, b: np.ndarray | No
         return dataclasses.replace(first, status=(
             f"no certified invariant ellipsoid for beta in [{lo:.4g}, {hi:.4g}] at degree {degree} "
             f"({len(cache)} solves, last status {first.solver_status}); raise the degree"))
-    return min(certs, key=lambda c: c.radius_per_unit)
-
-
-@dataclass(frozen=True)
-class PeakToPeak:
-    """Exact asymptotic peak-to-peak gain from d (|d| <= 1) to ||xi||."""
-
-    gain: float
-    t_star: float
-    c_star: np.ndarray
-    periods: int
-    seconds: float
-
-
-def _impulse_response(phi: np.ndarray, inv: np.ndarray, b: np.ndarray, n_r: int, ti: np.ndarray,
-                      tol: float = 1e-10) -> np.ndarray:
-    """Samples of h_i(tau) = Phi(t_i, t_i - tau) b for tau in [0, K T), t_i = ti * T / n_r.
-
-    ``phi`` holds Phi(j T / n_r, 0) for j = 0..2 n_r and ``inv`` its inverses.
-    Returns H of shape (len(ti), K, n_r + 1, n): block k is M_i^k g_i(r), with
-    blocks added until ||M_i^k|| < tol for every i.
-    """
-    j = np.arange(n_r + 1)
-    g = np.einsum("iab,ijbc,c->ija", phi[ti + n_r], inv[ti[:, None] + n_r - j[None, :]], b)
-    M = phi[ti + n_r] @ inv[ti]                                          # monodromy at t_i
-    blocks = [g]
-    Mk = np.broadcast_to(np.eye(phi.shape[1]), M.shape).copy()
-    for _ in range(100000):
-        Mk = M @ Mk
-        if np.linalg.norm(Mk, 2, axis=(1, 2)).max() < tol:
-            break
-        blocks.append(np.einsum("ija,iba->ijb", g, Mk))
-    return np.stack(blocks, axis=1)
-
-
-def _directions(n: int, count: int) -> np.ndarray:
-    if n == 1:
-        return np.ones((1, 1))
-    if n == 2:
-        ang = np.arange(count) * (math.pi / count)
-        return np.stack([np.cos(ang), np.sin(ang)], 1)
-    d = np.random.default_rng(0).normal(size=(count * n, n))
-    return d / np.linalg.norm(d, axis=1, keepdims=True)
-
-
-def peak_to_peak_gain(sys: PeriodicSystem, b: np.ndarray | None = None, n_r: int = 480,
-                      n_t: int = 24, n_dirs: int = 24) -> PeakToPeak:
-    """sup_t max_{||c||=1} int_0^inf |c^T Phi(t, t - tau) b| dtau by trapezoid quadrature.
-
-    Each period of tau is a block M_t^k g_t(r); blocks are added until
-    ||M_t^k|| < 1e-10. A coarse pass (``n_t`` times, ``n_dirs`` directions,
-    n_r / 4 points per period) locates the worst (t, c); a fine pass with
-    ``n_r`` points per period refines t over the neighbouring coarse cell and c
-    by a local search.
-    """
-    t0 = time.perf_counter()
-    if not floquet(sys).stable:
-        return PeakToPeak(math.inf, 0.0, np.zeros(sys.n), 0, time.perf_counter() - t0)
-    b = sys.B[:, 0] if b is None else np.asarray(b, dtype=float)
-    T, n = sys.period, sys.n
-    phi = transition_grid(sys, np.arange(2 * n_r + 1) * (T / n_r))
-    inv = np.linalg.inv(phi)
-
-    def weights(m: int) -> np.ndarray:
-        w = np.full(m + 1, T / m)
-        w[0] = w[-1] = T / (2 * m)
-        return w
-
-    # coarse pass on every 4th sample
-    nc = n_r // 4
-    phic, invc = phi[::4], inv[::4]
-    stride = max(1, nc // n_t)
-    ti = np.arange(0, nc, stride)
-    H = _impulse_response(phic, invc, b, nc, ti)
-    dirs = _directions(n, n_dirs)
-    F = np.abs(H @ dirs.T)                                              # (n_t, K, nc+1, dirs)
-    F = np.einsum("ikjd,j->id", F, weights(nc))
-    i, d = np.unravel_index(int(np.argmax(F)), F.shape)
-    # fine pass around the coarse optimum
-    centre = 4 * ti[i]
-    fine_ti = np.unique((centre + np.arange(-4 * stride, 4 * stride + 1, max(1, stride))) % n_r)
-    Hf = _impulse_response(phi, inv, b, n_r, fine_ti)
-    wf = weights(n_r)
-    best = (-1.0, 0.0, dirs[d])
-    for k, tk in enumerate(fine_ti):
-        Hk = Hf[k].reshape(-1, n)
-        wk = np.tile(wf, Hf.shape[1])
-
-        def negF(c, Hk=Hk, wk=wk):
-            return -float((np.abs(Hk @ (c / np.linalg.norm(c))) * wk).sum())
-
-        c0 = best[2] if best[0] > 0 else dirs[d]
-        if n == 1:
-            val, c = -negF(np.ones(1)), np.ones(1)
-        else:
-            res = scipy.optimize.minimize(negF, c0, method="Nelder-Mead",
-                                          options={"xatol": 1e-9, "fatol": 1e-13, "maxiter": 200})
-            val, c = -float(res.fun), res.x / np.linalg.norm(res.x)
-        if val > best[0]:
-            best = (val, tk * T / n_r, c)
-    return PeakToPeak(best[0], float(best[1]), best[2], Hf.shape[1], time.perf_counter() - t0)
-
-
-def simulate_worst_case(sys: PeriodicSystem, pp: PeakToPeak, b: np.ndarray | None = None,
-                        periods: int | None = None, n_grid: int = 2000) -> float:
-    """||xi(t*)|| under the bang-bang d(s) = sign(c*^T Phi(t*, s) b), from rest.
-
-    An admissible disturbance (|d| <= 1), so the value is a true lower bound on
-    the asymptotic peak-to-peak gain, up to integration error (rtol 1e-11).
-    """
-    b = sys.B[:, 0] if b is None else np.asarray(b, dtype=float)
-    T = sys.period
-    periods = periods or max(pp.periods, 1)
-    t_end = pp.t_star + periods * T
-    t_start = pp.t_star
-    # switching function sigma(s) = c^T Phi(t_end, s) b via the adjoint: lambda' = -A^T lambda
-    n = sys.n
-    s_grid = np.linspace(t_start, t_end, periods * n_grid + 1)
-
-    def adj(s, lam):
-        return -sys.A(s).T @ lam
-
-    sol = scipy.integrate.solve_ivp(adj, (t_end, t_start), pp.c_star, method="DOP853",
-                                    rtol=RTOL, atol=ATOL, dense_output=True)
-    lam = sol.sol(s_grid)  # lambda(s) = Phi(t_end, s)^T c
-    sigma = b @ lam
-    sign = np.sign(sigma)
-    # switching times by root refinement between sign changes
-    idx = np.nonzero(np.diff(sign) != 0)[0]
-    switches = []
-    for k in idx:
-        a_, b_ = s_grid[k], s_grid[k + 1]
-        try:
-            switches.append(scipy.optimize.brentq(lambda s: b @ sol.sol(s), a_, b_, xtol=1e-13))
-        except ValueError:
-            switches.append(0.5 * (a_ + b_))
-    cuts = [t_start, *switches, t_end]
-    x = np.zeros(n)
-    for a_, b_ in zip(cuts[:-1], cuts[1:]):
-        mid = 0.5 * (a_ + b_)
-        d = float(np.sign(b @ sol.sol(mid))) or 1.0
-        r = scipy.integrate.solve_ivp(lambda s, y, d=d: sys.A(s) @ y + b * d, (a_, b_), x,
-                                      method="DOP853", rtol=RTOL, atol=ATOL)
-        x = r.y[:, -1]
-    return float(np.linalg.norm(x))
+    return min(certs, key=lambda c: math.inf if c.radius_per_unit is None else c.radius_per_unit)
 
 
 @dataclass(frozen=True)
 class IssResult:
-    """The three ISS radii in the units of Corollary 2 (per unit: divide by d_max)."""
+    """The three ISS radii in the units of Corollary 2 (per unit: divide by d_max).
+
+    The certified radius's ellipsoid is ``result.ellipsoid`` and its matrix
+    ``result.ellipsoid.P(t)`` (t in seconds).
+
+    Attributes
+    ----------
+    disturbance_bound : float
+        d_max = K (h_max eps_l + v_max eps_q + eps_q eps_l) of Corollary 2.
+    paper_bound : float or None
+        (kappa / alpha) d_max: Corollary 2's bound.
+    certified_radius : float or None
+        The invariant ellipsoid's radius times d_max.
+    gamma_pp : float
+        Exact asymptotic peak-to-peak gain per unit disturbance.
+    worst_case_lower : float
+        Simulated lower bound of the radius (bang-bang disturbance).
+    ellipsoid : EllipsoidCertificate
+        The certificate behind ``certified_radius``.
+    seconds : float
+        Time taken.
+    status : str
+        The verdict in words.
+    """
 
     disturbance_bound: float
     paper_bound: float | None
@@ -346,6 +368,14 @@ class IssResult:
     status: str
 
     def to_dict(self) -> dict[str, Any]:
+        """The radii, JSON-ready.
+
+        Returns
+        -------
+        dict
+            Every field, the exact-gain radius and the paper-to-certified ratio; the
+            ellipsoid in full (its P(theta) coefficients included).
+        """
         return {
             "disturbance_bound": self.disturbance_bound,
             "paper_bound": self.paper_bound,
@@ -354,22 +384,63 @@ class IssResult:
             "worst_case_lower": self.worst_case_lower,
             "ratio_paper_to_certified": (self.paper_bound / self.certified_radius
                                          if self.paper_bound and self.certified_radius else None),
+            "gamma_pp": self.gamma_pp,
             "ellipsoid": self.ellipsoid.to_dict(),
             "seconds": self.seconds,
             "status": self.status,
         }
 
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> IssResult:
+        """Read back :meth:`to_dict`.
+
+        Parameters
+        ----------
+        data : mapping
+            As :meth:`to_dict` returns it.
+
+        Returns
+        -------
+        IssResult
+            Equal to the one written.
+        """
+        return cls(
+            disturbance_bound=float(data["disturbance_bound"]), paper_bound=_optional(data["paper_bound"]),
+            certified_radius=_optional(data["certified_radius"]), gamma_pp=float(data["gamma_pp"]),
+            worst_case_lower=float(data["worst_case_lower"]),
+            ellipsoid=EllipsoidCertificate.from_dict(data["ellipsoid"]), seconds=float(data["seconds"]),
+            status=str(data["status"]),
+        )
+
 
 def iss_radius(sys: PeriodicSystem, d_max: float, paper_gain: float | None = None,
                degree: int = 4, b: np.ndarray | None = None) -> IssResult:
-    """All three ISS radii for a disturbance bound ``d_max``.
+    """All three ISS radii for a disturbance bound ``d_max`` (Corollary 2 and beyond).
 
-    ``paper_gain`` is kappa / alpha of Corollary 2 (None to omit it).
+    Parameters
+    ----------
+    sys : PeriodicSystem
+        The error dynamics xi' = A(t) xi + b d.
+    d_max : float
+        Bound on |d| (Corollary 2's K (h_max eps_l + v_max eps_q + eps_q eps_l)).
+    paper_gain : float, optional
+        kappa / alpha of Corollary 2 (None to omit the paper's bound).
+    degree : int
+        Degree of the ellipsoid's P(theta).
+    b : numpy.ndarray, optional
+        Disturbance direction; the system's B by default.
+
+    Returns
+    -------
+    IssResult
+        The paper's, the certified and the exact radii, and the simulated worst case.
 
     Raises
     ------
     CertificationError
         If the certified radius is below the simulated worst case (a soundness bug).
+    ConfigError
+        If the ellipsoid SDP of this degree is too large to solve here.
     """
     t0 = time.perf_counter()
     if not (math.isfinite(d_max) and d_max >= 0):
@@ -377,8 +448,9 @@ def iss_radius(sys: PeriodicSystem, d_max: float, paper_gain: float | None = Non
     ell = invariant_ellipsoid(sys, degree=degree, b=b)
     pp = peak_to_peak_gain(sys, b=b)
     wc = simulate_worst_case(sys, pp, b=b) if math.isfinite(pp.gain) else math.inf
-    cert = ell.radius_per_unit * d_max if ell.certified else None
-    if ell.certified and ell.radius_per_unit < wc * (1 - 1e-9):
+    r_unit = ell.radius_per_unit if ell.certified else None
+    cert = r_unit * d_max if r_unit is not None else None
+    if r_unit is not None and r_unit < wc * (1 - 1e-9):
         raise CertificationError(
             f"soundness bug: certified radius {ell.radius_per_unit:.6g} per unit is below the "
             f"simulated worst case {wc:.6g}; please report this system"

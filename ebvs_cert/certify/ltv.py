@@ -4,7 +4,7 @@ A :class:`PeriodicSystem` takes A(t) as a sympy matrix in ``t`` or as a Python
 callable with a stated period, of any dimension. When A(t) is a trigonometric
 polynomial in theta = 2 pi t / T (the paper's linearisation, Mathieu, random
 test systems) its exact Fourier coefficients are kept: the SDP certificate of
-:mod:`ebvs_cert.lyapunov` needs them to prove its inequalities for every t.
+:mod:`ebvs_cert.certify.lyapunov` needs them (see :mod:`ebvs_cert.certify.fourier`) to prove its inequalities for every t.
 
 Floquet analysis integrates the transition matrix with DOP853 at
 ``rtol = 1e-11, atol = 1e-13`` (segment by segment across declared
@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -33,7 +33,8 @@ import numpy as np
 import scipy.integrate
 import sympy as sp
 
-from ..exceptions import PeriodicSystemError
+from ..exceptions import CertificationError, PeriodicSystemError
+from .fourier import TrigMatrix, trig_coefficients_symbolic, trig_matrix_from_sympy
 
 __all__ = [
     "TrigMatrix",
@@ -43,140 +44,38 @@ __all__ = [
     "transition_grid",
     "kappa_star",
     "trig_coefficients_symbolic",
+    "require_trig",
+    "complex_pairs",
     "RTOL",
     "ATOL",
 ]
 
+#: Relative tolerance of the transition-matrix integration (DOP853).
 RTOL = 1e-11
+#: Absolute tolerance of the transition-matrix integration (DOP853).
 ATOL = 1e-13
+#: The time symbol [s] of a sympy A(t).
 T_SYM = sp.Symbol("t", real=True)
 
 
-@dataclass(frozen=True)
-class TrigMatrix:
-    """Real matrix trigonometric polynomial M(theta) = C0 + sum_k (Cc[k] cos k theta + Cs[k] sin k theta).
+def complex_pairs(z: np.ndarray) -> list[list[float]]:
+    """Complex numbers as JSON-ready [real, imag] pairs.
 
-    ``cos`` and ``sin`` have shape (d, r, c) for harmonics 1..d.
+    Parameters
+    ----------
+    z : numpy.ndarray
+        Complex values (1-D).
+
+    Returns
+    -------
+    list of [float, float]
+        One pair per value.
     """
-
-    c0: np.ndarray
-    cos: np.ndarray
-    sin: np.ndarray
-
-    @property
-    def degree(self) -> int:
-        return self.cos.shape[0]
-
-    def __call__(self, theta) -> np.ndarray:
-        if np.ndim(theta) == 0:  # the integrator's hot path: one time at a time
-            if self.degree == 0:
-                return self.c0
-            th = float(theta)
-            out = self.c0 + math.cos(th) * self.cos[0] + math.sin(th) * self.sin[0]
-            for k in range(2, self.degree + 1):
-                out += math.cos(k * th) * self.cos[k - 1] + math.sin(k * th) * self.sin[k - 1]
-            return out
-        th = np.atleast_1d(np.asarray(theta, dtype=float))
-        k = np.arange(1, self.degree + 1)
-        c = np.cos(np.multiply.outer(th, k))
-        s = np.sin(np.multiply.outer(th, k))
-        return self.c0 + np.einsum("tk,kij->tij", c, self.cos) + np.einsum("tk,kij->tij", s, self.sin)
-
-    def derivative_norm_bound(self) -> float:
-        """Bound on sup_theta ||dM/dtheta||_2 from the coefficients."""
-        k = np.arange(1, self.degree + 1)
-        return float(sum(kk * (np.linalg.norm(a, 2) + np.linalg.norm(b, 2))
-                         for kk, a, b in zip(k, self.cos, self.sin)))
-
-    def sup_norm_bound(self) -> float:
-        return float(np.linalg.norm(self.c0, 2) + sum(
-            np.linalg.norm(a, 2) + np.linalg.norm(b, 2) for a, b in zip(self.cos, self.sin)))
+    return [[float(v.real), float(v.imag)] for v in np.asarray(z)]
 
 
-def _trig_coefficients(entry: sp.Expr, theta: sp.Symbol, numeric: bool = True):
-    """Coefficients c_k of entry = sum c_k exp(i k theta); None if not a trig polynomial.
-
-    With ``numeric=False`` the coefficients stay sympy expressions (parameters kept).
-    """
-    e = sp.expand(sp.expand(entry.rewrite(sp.exp)), power_exp=True)
-    coeffs: dict[int, Any] = {}
-    for term in sp.Add.make_args(e):
-        if term == 0:
-            continue
-        c, rest = term.as_independent(theta, as_Add=False)
-        if rest == 1:
-            k = 0
-        else:
-            rest = sp.powsimp(rest, combine="exp")
-            if not isinstance(rest, sp.exp):
-                return None
-            ratio = sp.simplify(rest.args[0] / (sp.I * theta))
-            if not (ratio.is_number and ratio.is_integer):
-                try:
-                    r = complex(ratio)
-                except TypeError:
-                    return None
-                if abs(r.imag) > 1e-9 or abs(r.real - round(r.real)) > 1e-9:
-                    return None
-                ratio = int(round(r.real))
-            k = int(ratio)
-        if numeric:
-            try:
-                c = complex(c)
-            except TypeError:
-                return None
-        coeffs[k] = coeffs.get(k, 0) + c
-    return coeffs
-
-
-def trig_coefficients_symbolic(A: sp.Matrix, t: sp.Symbol, period: sp.Expr):
-    """Real Fourier coefficient matrices (C0, [Cc_k], [Cs_k]) of A in theta = 2 pi t / T,
-    as sympy matrices in A's parameters; None if A is not a trig polynomial in t."""
-    theta = sp.Symbol("theta", real=True)
-    At = A.subs(t, theta * period / (2 * sp.pi))
-    n, m = A.shape
-    per = [[_trig_coefficients(sp.sympify(At[i, j]), theta, numeric=False) for j in range(m)]
-           for i in range(n)]
-    if any(c is None for row in per for c in row):
-        return None
-    deg = max((abs(k) for row in per for c in row for k in c), default=0)
-
-    def mat(fn):
-        return sp.Matrix(n, m, lambda i, j: sp.simplify(fn(per[i][j])))
-
-    c0 = mat(lambda c: c.get(0, 0))
-    cos = [mat(lambda c, k=k: c.get(k, 0) + c.get(-k, 0)) for k in range(1, deg + 1)]
-    sin = [mat(lambda c, k=k: sp.I * (c.get(k, 0) - c.get(-k, 0))) for k in range(1, deg + 1)]
-    return c0, cos, sin
-
-
-def _trig_from_sympy(A: sp.Matrix, t: sp.Symbol, period: float) -> TrigMatrix | None:
-    theta = sp.Symbol("theta", real=True)
-    At = A.subs(t, theta * float(period) / (2 * sp.pi))
-    n, m = A.shape
-    per_entry = []
-    deg = 0
-    for i in range(n):
-        row = []
-        for j in range(m):
-            c = _trig_coefficients(sp.sympify(At[i, j]), theta)
-            if c is None:
-                return None
-            deg = max(deg, max((abs(k) for k in c), default=0))
-            row.append(c)
-        per_entry.append(row)
-    c0 = np.zeros((n, m))
-    cc = np.zeros((deg, n, m))
-    cs = np.zeros((deg, n, m))
-    for i in range(n):
-        for j in range(m):
-            c = per_entry[i][j]
-            c0[i, j] = c.get(0, 0).real
-            for k in range(1, deg + 1):
-                cp, cm = c.get(k, 0), c.get(-k, 0)
-                cc[k - 1, i, j] = (cp + cm).real
-                cs[k - 1, i, j] = (1j * (cp - cm)).real
-    return TrigMatrix(c0, cc, cs)
+def _complex_array(pairs: Sequence[Sequence[float]]) -> np.ndarray:
+    return np.array([complex(re, im) for re, im in pairs], dtype=complex)
 
 
 class PeriodicSystem:
@@ -195,6 +94,14 @@ class PeriodicSystem:
         Exact Fourier coefficients of A in theta = 2 pi t / T, if known.
     breakpoints : sequence of float, optional
         Times in (0, T) where A is discontinuous (integration restarts there).
+    name : str
+        A label for reports.
+
+    Raises
+    ------
+    PeriodicSystemError
+        If the period is not positive, A(t) is not square and finite, B has the wrong
+        shape or a breakpoint lies outside (0, T).
     """
 
     def __init__(
@@ -237,7 +144,34 @@ class PeriodicSystem:
     @classmethod
     def from_sympy(cls, A: Any, period: Any, B: Any = None, t: sp.Symbol | None = None,
                    name: str = "") -> PeriodicSystem:
-        """From a sympy matrix (or nested list / string) in ``t``."""
+        """From a sympy matrix (or nested list / string) in ``t``.
+
+        When A(t) is a trigonometric polynomial its exact Fourier coefficients are kept
+        (``trig``), which the every-t SDP proofs need.
+
+        Parameters
+        ----------
+        A : sympy.Matrix, nested list or str
+            A(t), numeric apart from t.
+        period : float or sympy expression
+            The period T [s].
+        B : array_like, optional
+            Disturbance input (default: the last unit vector).
+        t : sympy.Symbol, optional
+            The time symbol of ``A`` (found by name ``t`` by default).
+        name : str
+            A label (the matrix as text by default).
+
+        Returns
+        -------
+        PeriodicSystem
+            The system, A(t) lambdified.
+
+        Raises
+        ------
+        PeriodicSystemError
+            If A cannot be parsed, has other free symbols or is not T-periodic.
+        """
         if isinstance(A, str):
             try:
                 A = sp.sympify(A, locals={"t": T_SYM})
@@ -264,7 +198,7 @@ class PeriodicSystem:
             a1 = np.asarray(fn(t0 + Tval), dtype=float)
             if not np.allclose(a0, a1, rtol=1e-9, atol=1e-9 * (1 + np.abs(a0).max())):
                 raise PeriodicSystemError(f"A(t) is not periodic with period {Tval:g}")
-        trig = _trig_from_sympy(A, T_SYM, sp.sympify(period))
+        trig = trig_matrix_from_sympy(A, T_SYM, sp.sympify(period))
         if B is not None and isinstance(B, (str, list, tuple, sp.MatrixBase)):
             B = np.asarray(sp.Matrix(sp.sympify(B) if isinstance(B, str) else B), dtype=float)
 
@@ -274,32 +208,86 @@ class PeriodicSystem:
         return cls(A_num, Tval, B=B, trig=trig, name=name or str(A.tolist()))
 
     @classmethod
-    def from_fourier(cls, c0, cos=(), sin=(), period: float = 2 * math.pi, B: Any = None,
-                     name: str = "") -> PeriodicSystem:
-        """From exact Fourier coefficients in theta = 2 pi t / T."""
+    def from_fourier(cls, c0: Any, cos: Any = (), sin: Any = (), period: float = 2 * math.pi,
+                     B: Any = None, name: str = "") -> PeriodicSystem:
+        """From exact Fourier coefficients in theta = 2 pi t / T.
+
+        Parameters
+        ----------
+        c0 : array_like
+            Constant term (n, n).
+        cos, sin : array_like
+            Coefficients of cos k theta and sin k theta, (d, n, n) (padded with zeros).
+        period : float
+            T [s].
+        B : array_like, optional
+            Disturbance input.
+        name : str
+            A label.
+
+        Returns
+        -------
+        PeriodicSystem
+            The system with ``trig`` set.
+        """
         c0 = np.asarray(c0, dtype=float)
         n = c0.shape[0]
-        cos = np.asarray(cos, dtype=float).reshape(-1, n, n)
-        sin = np.asarray(sin, dtype=float).reshape(-1, n, n)
-        d = max(cos.shape[0], sin.shape[0])
-        cos = np.concatenate([cos, np.zeros((d - cos.shape[0], n, n))])
-        sin = np.concatenate([sin, np.zeros((d - sin.shape[0], n, n))])
-        trig = TrigMatrix(c0, cos, sin)
+        cc = np.asarray(cos, dtype=float).reshape(-1, n, n)
+        ss = np.asarray(sin, dtype=float).reshape(-1, n, n)
+        d = max(cc.shape[0], ss.shape[0])
+        cc = np.concatenate([cc, np.zeros((d - cc.shape[0], n, n))])
+        ss = np.concatenate([ss, np.zeros((d - ss.shape[0], n, n))])
+        trig = TrigMatrix(c0, cc, ss)
         w = 2 * math.pi / period
         return cls(lambda tt: trig(w * tt), period, B=B, trig=trig, name=name)
 
     # ------------------------------------------------------------ evaluation
     def A(self, t: float) -> np.ndarray:
+        """A(t).
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            The (n, n) matrix.
+        """
         return np.asarray(self._A(t), dtype=float)
 
-    def A_grid(self, times) -> np.ndarray:
-        """A at many times, shape (len(times), n, n)."""
-        times = np.asarray(times, dtype=float)
-        if self.trig is not None:
-            return self.trig(2 * math.pi * times / self.period)
-        return np.stack([self.A(tt) for tt in times])
+    def A_grid(self, times: Any) -> np.ndarray:
+        """A at many times.
 
-    def _segments(self, t0: float, t1: float) -> list[tuple[float, float]]:
+        Parameters
+        ----------
+        times : array_like
+            Times [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (len(times), n, n).
+        """
+        ts = np.asarray(times, dtype=float)
+        if self.trig is not None:
+            return self.trig(2 * math.pi * ts / self.period)
+        return np.stack([self.A(tt) for tt in ts])
+
+    def segments(self, t0: float, t1: float) -> list[tuple[float, float]]:
+        """The intervals of [t0, t1] between period starts and breakpoints.
+
+        Parameters
+        ----------
+        t0, t1 : float
+            The time span [s].
+
+        Returns
+        -------
+        list of (float, float)
+            Consecutive pieces on which A(t) is smooth.
+        """
         T = self.period
         cuts = {t0, t1}
         k0, k1 = math.floor(t0 / T), math.ceil(t1 / T)
@@ -312,25 +300,73 @@ class PeriodicSystem:
         return list(zip(c[:-1], c[1:]))
 
 
-def transition_grid(sys: PeriodicSystem, times: Sequence[float], t0: float = 0.0,
+def require_trig(sys: PeriodicSystem) -> TrigMatrix:
+    """The exact Fourier coefficients of ``sys``, which an every-t SDP proof needs.
+
+    Parameters
+    ----------
+    sys : PeriodicSystem
+        The system to certify.
+
+    Returns
+    -------
+    TrigMatrix
+        ``sys.trig``.
+
+    Raises
+    ------
+    CertificationError
+        If A(t) is not known as a trigonometric polynomial.
+    """
+    if sys.trig is None:
+        raise CertificationError(
+            "A(t) is not a trigonometric polynomial in t (or was given as a plain callable), "
+            "so the every-t SDP proof is not available; build the system with "
+            "PeriodicSystem.from_sympy / from_fourier, or use Floquet analysis only"
+        )
+    return sys.trig
+
+
+def transition_grid(sys: PeriodicSystem, times: Sequence[float] | np.ndarray, t0: float = 0.0,
                     rtol: float = RTOL, atol: float = ATOL) -> np.ndarray:
-    """Phi(t_i, t0) for increasing times t_i >= t0, shape (len(times), n, n)."""
+    """Phi(t_i, t0) for increasing times t_i >= t0, integrated with DOP853.
+
+    Parameters
+    ----------
+    sys : PeriodicSystem
+        The system.
+    times : array_like
+        Increasing times [s], none before ``t0``.
+    t0 : float
+        Initial time [s].
+    rtol, atol : float
+        Integration tolerances.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (len(times), n, n).
+
+    Raises
+    ------
+    PeriodicSystemError
+        If the times are not increasing or the integration fails.
+    """
     times = np.asarray(times, dtype=float)
     if np.any(np.diff(times) < 0) or times[0] < t0:
         raise PeriodicSystemError("times must be increasing and start at or after t0")
     n = sys.n
     out = np.empty((len(times), n, n))
     y = np.eye(n).ravel()
-    t_cur = t0
 
-    def rhs(tt, yy):
+    def rhs(tt: float, yy: np.ndarray) -> np.ndarray:
         return (sys.A(tt) @ yy.reshape(n, n)).ravel()
 
     idx = 0
     while idx < len(times) and times[idx] == t0:
         out[idx] = np.eye(n)
         idx += 1
-    for a, b in sys._segments(t0, float(times[-1])):
+    for a, b in sys.segments(t0, float(times[-1])):
         sel = np.nonzero((times > a) & (times <= b))[0]
         sol = scipy.integrate.solve_ivp(
             rhs, (a, b), y, method="DOP853", rtol=rtol, atol=atol,
@@ -342,8 +378,6 @@ def transition_grid(sys: PeriodicSystem, times: Sequence[float], t0: float = 0.0
             j = int(np.searchsorted(sol.t, times[i]))
             out[i] = sol.y[:, j].reshape(n, n)
         y = sol.y[:, -1]
-        t_cur = b
-    del t_cur
     return out
 
 
@@ -353,6 +387,25 @@ class FloquetResult:
 
     ``rate`` is alpha_star = -ln rho(M) / T: positive for asymptotic stability,
     and the supremum of every certifiable exponential rate.
+
+    Attributes
+    ----------
+    monodromy : numpy.ndarray
+        M = Phi(T, 0).
+    multipliers, exponents : numpy.ndarray
+        Eigenvalues of M (largest modulus first) and ln(multiplier) / T.
+    spectral_radius : float
+        rho(M).
+    rate : float
+        alpha_star = -ln rho(M) / T [1/s].
+    period : float
+        T [s].
+    liouville_det, liouville_exp_trace, liouville_rel_error : float
+        det M, exp(int_0^T tr A) and their relative difference.
+    seconds : float
+        Time taken.
+    status : str
+        The verdict in words.
     """
 
     monodromy: np.ndarray
@@ -369,24 +422,87 @@ class FloquetResult:
 
     @property
     def stable(self) -> bool:
+        """True when rho(M) < 1 (asymptotically stable)."""
         return self.spectral_radius < 1.0
 
     def to_dict(self) -> dict[str, Any]:
+        """The result as plain numbers and lists, JSON-ready.
+
+        Returns
+        -------
+        dict
+            Complex values as [real, imag] pairs; :meth:`from_dict` reads it back.
+        """
         return {
-            "floquet_multipliers": [[float(z.real), float(z.imag)] for z in self.multipliers],
-            "floquet_exponents": [[float(z.real), float(z.imag)] for z in self.exponents],
+            "floquet_multipliers": complex_pairs(self.multipliers),
+            "floquet_exponents": complex_pairs(self.exponents),
             "spectral_radius": self.spectral_radius,
             "floquet_rate": self.rate,
             "period": self.period,
             "liouville_rel_error": self.liouville_rel_error,
+            "liouville_det": self.liouville_det,
+            "liouville_exp_trace": self.liouville_exp_trace,
+            "monodromy": self.monodromy.tolist(),
             "stable": self.stable,
             "seconds": self.seconds,
             "status": self.status,
         }
 
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> FloquetResult:
+        """Read back :meth:`to_dict`.
+
+        Parameters
+        ----------
+        data : mapping
+            As :meth:`to_dict` returns it.
+
+        Returns
+        -------
+        FloquetResult
+            Equal to the one written.
+        """
+        return cls(
+            monodromy=np.asarray(data["monodromy"], dtype=float),
+            multipliers=_complex_array(data["floquet_multipliers"]),
+            exponents=_complex_array(data["floquet_exponents"]),
+            spectral_radius=float(data["spectral_radius"]), rate=float(data["floquet_rate"]),
+            period=float(data["period"]), liouville_det=float(data["liouville_det"]),
+            liouville_exp_trace=float(data["liouville_exp_trace"]),
+            liouville_rel_error=float(data["liouville_rel_error"]), seconds=float(data["seconds"]),
+            status=str(data["status"]),
+        )
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, FloquetResult):
+            return NotImplemented
+        return all(np.array_equal(getattr(self, f), getattr(other, f), equal_nan=True)
+                   if isinstance(getattr(self, f), np.ndarray) else getattr(self, f) == getattr(other, f)
+                   for f in self.__dataclass_fields__)
+
+    __hash__ = None  # type: ignore[assignment]  # arrays are not hashable
+
 
 def floquet(sys: PeriodicSystem, rtol: float = RTOL, atol: float = ATOL) -> FloquetResult:
-    """Monodromy, multipliers, exponents, exact rate and the Liouville check."""
+    """Monodromy, multipliers, exponents, exact rate alpha_star and the Liouville check.
+
+    Parameters
+    ----------
+    sys : PeriodicSystem
+        The system.
+    rtol, atol : float
+        Integration tolerances of the monodromy.
+
+    Returns
+    -------
+    FloquetResult
+        ``rate`` = -ln rho(M) / T, the supremum of every certifiable rate.
+
+    Raises
+    ------
+    PeriodicSystemError
+        If the monodromy is not finite.
+    """
     t0 = time.perf_counter()
     T = sys.period
     M = transition_grid(sys, [T], rtol=rtol, atol=atol)[0]
@@ -433,9 +549,26 @@ def kappa_star(sys: PeriodicSystem, alpha: float, n_grid: int = 200, max_periods
     Computed from one period: Phi(s + kT + r, s) = Phi(s + r, s) M_s^k with
     M_s = Phi(s + T, s), on a grid of ``n_grid`` initial times s and offsets r
     per period, and k up to where ||G|| ||(e^{alpha T} M_s)^k|| cannot raise the
-    sup any more. Returns inf when alpha >= alpha_star. The grid makes this a
-    (tight) lower estimate of the true sup: a valid certificate's kappa must
-    not be below it.
+    sup any more. The grid makes this a (tight) lower estimate of the true sup:
+    a valid certificate's kappa must not be below it.
+
+    Parameters
+    ----------
+    sys : PeriodicSystem
+        The system.
+    alpha : float
+        The rate [1/s].
+    n_grid : int
+        Initial times and offsets per period.
+    max_periods : int
+        Most periods k to follow.
+    phi : numpy.ndarray, optional
+        Phi(j T / n_grid, 0) for j = 0 .. 2 n_grid, if already computed.
+
+    Returns
+    -------
+    float
+        kappa_star; inf when alpha >= alpha_star.
     """
     T = sys.period
     h = T / n_grid
@@ -443,7 +576,7 @@ def kappa_star(sys: PeriodicSystem, alpha: float, n_grid: int = 200, max_periods
         phi = transition_grid(sys, np.arange(2 * n_grid + 1) * h)
     inv = np.linalg.inv(phi[:n_grid])                                   # Phi(s_i, 0)^-1
     idx = np.arange(n_grid)[:, None] + np.arange(n_grid)[None, :]       # s_i + r_j
-    G = phi[idx] @ inv[:, None] * np.exp(alpha * np.arange(n_grid) * h)[None, :, None, None]
+    G: np.ndarray = phi[idx] @ inv[:, None] * np.exp(alpha * np.arange(n_grid) * h)[None, :, None, None]
     step = phi[n_grid:2 * n_grid] @ inv * math.exp(alpha * T)           # e^{aT} M_{s_i}
     if np.abs(np.linalg.eigvals(step)).max() >= 1.0:
         return math.inf

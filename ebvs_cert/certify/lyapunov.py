@@ -23,106 +23,73 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-import warnings
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import cvxpy as cp
 import numpy as np
 
 from ..exceptions import CertificationError
-from .ltv import FloquetResult, PeriodicSystem, TrigMatrix, floquet
-from .trigsdp import TrigPoly, gram_constraint, gram_lower_bound
+from .certificate import (
+    VERIFY_GRID,
+    LyapunovCertificate,
+    decay_poly,
+    periodic_matrix,
+    solve_status,
+    verify_lyapunov,
+)
+from .ltv import FloquetResult, PeriodicSystem, floquet, require_trig
+from .trigsdp import MAX_SDP_COST, TrigPoly, check_sdp_size, gram_constraint, gram_side, sdp_cost
 
 __all__ = [
     "LyapunovCertificate",
     "PeriodicLyapunovProblem",
+    "RateSearch",
     "certify_rate",
     "max_certified_rate",
     "verify_lyapunov",
+    "solve_status",
+    "periodic_matrix",
+    "check_lyapunov_size",
     "DEFAULT_DEGREE",
     "VERIFY_GRID",
 ]
 
+#: Degree of P(theta) by default: certifies the paper's setup at 0.99 of the Floquet rate.
 DEFAULT_DEGREE = 4
-VERIFY_GRID = 4096
+#: The decay inequality is asked with this margin times I.
 DEFAULT_MARGIN = 1e-5
-SOLVER = "CLARABEL"
 
 
-@dataclass(frozen=True)
-class LyapunovCertificate:
-    """Result of one periodic-Lyapunov SDP at a fixed rate, after verification."""
+def check_lyapunov_size(n: int, degree: int, a_degree: int = 1, n_systems: int = 1) -> None:
+    """Refuse a periodic-Lyapunov SDP too large to solve here (before building it).
 
-    certified: bool
-    rate: float
-    degree: int
-    kappa: float | None
-    gamma: float | None
-    solver_status: str
-    margin_grid: float | None
-    margin_gram: float | None
-    p_min: float | None
-    p_max: float | None
-    solve_seconds: float
-    verify_seconds: float
-    status: str
-    P: TrigMatrix | None = field(default=None, repr=False)
-    period: float = 1.0
-    margin_lipschitz: float | None = None
+    Parameters
+    ----------
+    n : int
+        State dimension.
+    degree : int
+        Degree of P(theta).
+    a_degree : int
+        Degree of A(theta) (1 for the paper's linearisation).
+    n_systems : int
+        Systems sharing one P(t) (vertices of a box).
 
-    def P_of_t(self, t) -> np.ndarray:
-        """P(t), shape (..., n, n)."""
-        if self.P is None:
-            raise CertificationError("no P(t): the SDP returned no solution")
-        return self.P(2 * math.pi * np.asarray(t, dtype=float) / self.period)
+    Raises
+    ------
+    ConfigError
+        If the estimated size exceeds :data:`~ebvs_cert.certify.trigsdp.MAX_SDP_COST`.
+    """
+    def sides(d: int) -> list[int]:
+        return [gram_side(d + a_degree, n)] * n_systems + [gram_side(d, n)] * 2
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "certified": self.certified,
-            "rate": self.rate,
-            "degree": self.degree,
-            "kappa": self.kappa,
-            "gamma": self.gamma,
-            "solver_status": self.solver_status,
-            "margin_grid": self.margin_grid,
-            "margin_gram": self.margin_gram,
-            "margin_lipschitz": self.margin_lipschitz,
-            "p_min": self.p_min,
-            "p_max": self.p_max,
-            "solve_seconds": self.solve_seconds,
-            "verify_seconds": self.verify_seconds,
-            "status": self.status,
-        }
-
-
-def solve_status(problem: cp.Problem) -> str:
-    """Solve with clarabel; the status as text ("optimal", "infeasible", "optimal_inaccurate",
-    "solver_error: ..."). cvxpy's warning on inaccurate solutions is silenced: the status says it,
-    and the callers turn anything but "optimal" into "not certified"."""
-    try:
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-            problem.solve(solver=SOLVER)
-        return str(problem.status)
-    except cp.error.SolverError as exc:
-        return f"solver_error: {exc}"
-
-
-def _require_trig(sys: PeriodicSystem) -> TrigMatrix:
-    if sys.trig is None:
-        raise CertificationError(
-            "A(t) is not a trigonometric polynomial in t (or was given as a plain callable), "
-            "so the every-t SDP proof is not available; build the system with "
-            "PeriodicSystem.from_sympy / from_fourier, or use Floquet analysis only"
-        )
-    return sys.trig
-
-
-def _decay_poly(A: TrigPoly, P: TrigPoly, w: float, alpha) -> TrigPoly:
-    """-(A^T P + P A + w dP/dtheta + 2 alpha P)."""
-    return -(A.T() @ P + P @ A + P.derivative().scale(w) + P.scale(2 * alpha))
+    what = f"a periodic Lyapunov SDP of degree {degree} on {n} states" + (
+        f" ({n_systems} systems)" if n_systems > 1 else "")
+    if sdp_cost(sides(degree), n) > MAX_SDP_COST:
+        fits = max((d for d in range(degree) if sdp_cost(sides(d), n) <= MAX_SDP_COST), default=None)
+        what += f" (degree <= {fits} fits here)" if fits is not None else " (no degree fits here)"
+    check_sdp_size(sides(degree), n, what)
 
 
 class PeriodicLyapunovProblem:
@@ -132,6 +99,24 @@ class PeriodicLyapunovProblem:
     search costs one compilation and a few clarabel solves. Given several
     systems of the same period and size (the vertices of a parameter box),
     one common P(t) is sought for all of them.
+
+    Parameters
+    ----------
+    sys : PeriodicSystem or sequence of PeriodicSystem
+        The system(s), each with exact Fourier coefficients.
+    degree : int
+        Degree N of P(theta).
+    margin : float
+        The decay inequality is asked with ``margin`` I.
+
+    Raises
+    ------
+    CertificationError
+        If the degree or margin is invalid, no system is given, the systems differ in size or
+        period, or one is not a trigonometric polynomial.
+    ConfigError
+        If the SDP would be too large to solve here (see
+        :func:`~ebvs_cert.certify.trigsdp.check_sdp_size`); checked before any cvxpy object is built.
     """
 
     def __init__(self, sys: PeriodicSystem | Sequence[PeriodicSystem], degree: int = DEFAULT_DEGREE,
@@ -147,11 +132,14 @@ class PeriodicLyapunovProblem:
         for other in systems[1:]:
             if other.n != ref.n or not math.isclose(other.period, ref.period, rel_tol=1e-12):
                 raise CertificationError("a common P(t) needs systems of one size and one period")
+        trigs = [require_trig(s) for s in systems]
+        n = ref.n
+        a_deg = max(t.degree for t in trigs)
+        check_lyapunov_size(n, int(degree), a_deg, len(systems))
         self.systems = systems
         self.sys = ref
         self.degree = int(degree)
         self.margin = float(margin)
-        n = ref.n
         self.w = 2 * math.pi / ref.period
         self.alpha = cp.Parameter(name="alpha")
         self.Pvars = {i: cp.Variable((n, n), symmetric=True, name=f"P{i}")
@@ -159,11 +147,11 @@ class PeriodicLyapunovProblem:
         P = TrigPoly(dict(self.Pvars), (n, n))
         self.gamma = cp.Variable(name="gamma")
         I = np.eye(n)
-        cons = []
-        self.X_dec = []
-        for s in systems:
-            A = TrigPoly.from_trig_matrix(_require_trig(s))
-            L = _decay_poly(A, P, self.w, self.alpha).add_constant(-self.margin * I)
+        cons: list[cp.Constraint] = []
+        self.X_dec: list[tuple[cp.Variable, int]] = []
+        for tm in trigs:
+            A = TrigPoly.from_trig_matrix(tm)
+            L = decay_poly(A, P, self.w, self.alpha).add_constant(-self.margin * I)
             X, c, m = gram_constraint(L, n)
             self.X_dec.append((X, m))
             cons += c
@@ -172,6 +160,21 @@ class PeriodicLyapunovProblem:
         self.problem = cp.Problem(cp.Minimize(self.gamma), cons + c2 + c3)
 
     def solve(self, alpha: float, verify_grid: int = VERIFY_GRID) -> LyapunovCertificate:
+        """Solve at rate ``alpha`` and verify the result independently.
+
+        Parameters
+        ----------
+        alpha : float
+            The exponential rate [1/s] to certify.
+        verify_grid : int
+            Points per period of the grid check.
+
+        Returns
+        -------
+        LyapunovCertificate
+            ``certified`` only when the solver says optimal and both checks pass; with
+            several systems, the worst of their verifications.
+        """
         self.alpha.value = float(alpha)
         t0 = time.perf_counter()
         status = solve_status(self.problem)
@@ -188,12 +191,13 @@ class PeriodicLyapunovProblem:
             )
         P = TrigPoly({i: v.value for i, v in self.Pvars.items()}, (self.sys.n, self.sys.n)).value()
         certs = []
+        gamma = float(np.asarray(self.gamma.value))
         for s, (X, m) in zip(self.systems, self.X_dec):
-            grams = {"dec": (X.value, m), "low": (self.X_low.value, self.m_low),
-                     "up": (self.X_up.value, self.m_up)}
+            grams = {"dec": (np.asarray(X.value), m), "low": (np.asarray(self.X_low.value), self.m_low),
+                     "up": (np.asarray(self.X_up.value), self.m_up)}
             certs.append(verify_lyapunov(
                 s, P, float(alpha), degree=self.degree, margin=self.margin,
-                gamma=float(self.gamma.value), grams=grams, solver_status=status,
+                gamma=gamma, grams=grams, solver_status=status,
                 solve_seconds=solve_s, n_grid=verify_grid,
             ))
         worst = min(certs, key=lambda c: (c.certified, c.margin_gram or -math.inf))
@@ -203,90 +207,31 @@ class PeriodicLyapunovProblem:
         return worst
 
 
-def verify_lyapunov(
-    sys: PeriodicSystem, P: TrigPoly, alpha: float, degree: int | None = None,
-    margin: float = 0.0, gamma: float | None = None, grams: dict | None = None,
-    solver_status: str = "given", solve_seconds: float = 0.0, n_grid: int = VERIFY_GRID,
-) -> LyapunovCertificate:
-    """Check a periodic P(theta) independently of the solver.
-
-    Two routes, both must give a positive margin:
-
-    * grid: A(t) evaluated from ``sys.A`` itself (not from the trig coefficients
-      the SDP used) at ``n_grid`` points per period; ``margin_grid`` is the
-      minimum eigenvalue of -(Pdot + A^T P + P A + 2 alpha P) there;
-    * proof for every t: with the solver's Gram matrices X, lambda_min(L(theta))
-      >= margin + (1 + m) lambda_min(X) - sum_q ||L_q - G_q(X)||_2 (``margin_gram``);
-      without them (a P from elsewhere), the grid minimum less a Lipschitz bound
-      times half the grid spacing (``margin_lipschitz``) stands in for it.
-
-    kappa = sqrt(p_max / p_min) uses the proved bounds on the eigenvalues of P.
-    """
-    t0 = time.perf_counter()
-    n = sys.n
-    Pm = P.to_trig_matrix()
-    w = 2 * math.pi / sys.period
-    theta = np.arange(n_grid) * (2 * math.pi / n_grid)
-    Pg = Pm(theta)
-    dPg = P.derivative().to_trig_matrix()(theta) * w
-    Ag = np.stack([sys.A(th / w) for th in theta])
-    Lg = -(np.transpose(Ag, (0, 2, 1)) @ Pg + Pg @ Ag + dPg + 2 * alpha * Pg)
-    Lg = 0.5 * (Lg + np.transpose(Lg, (0, 2, 1)))
-    margin_grid = float(np.linalg.eigvalsh(Lg)[:, 0].min())
-    lam_P = np.linalg.eigvalsh(0.5 * (Pg + np.transpose(Pg, (0, 2, 1))))
-    A_trig = TrigPoly.from_trig_matrix(_require_trig(sys))
-    L = _decay_poly(A_trig, P, w, alpha)
-    h = math.pi / n_grid  # half spacing in theta
-    margin_lip = margin_grid - L.to_trig_matrix().derivative_norm_bound() * h
-    lipP = Pm.derivative_norm_bound() * h
-    p_min = float(lam_P[:, 0].min() - lipP)
-    p_max = float(lam_P[:, -1].max() + lipP)
-    margin_gram = None
-    if grams is not None:
-        I = np.eye(n)
-        polys = {"dec": L.add_constant(-margin * I), "low": P.add_constant(-I),
-                 "up": (-P).add_constant(gamma * I)}
-        lb = {}
-        for key, (X, m) in grams.items():
-            lb[key] = gram_lower_bound(polys[key], X, m, n)
-        margin_gram = margin + lb["dec"]
-        p_min = max(p_min, 1.0 + lb["low"])   # P - I >= lb["low"] for every theta
-        p_max = min(p_max, gamma - lb["up"])  # gamma I - P >= lb["up"] for every theta
-    verify_s = time.perf_counter() - t0
-    proof = margin_gram if margin_gram is not None else margin_lip
-    ok_grid = math.isfinite(margin_grid) and margin_grid > 0
-    ok_proof = math.isfinite(proof) and proof > 0
-    ok_P = p_min > 0
-    certified = ok_grid and ok_proof and ok_P and solver_status in (cp.OPTIMAL, "given")
-    kappa = math.sqrt(p_max / p_min) if ok_P else None
-    proof_name = "Gram" if margin_gram is not None else "Lipschitz"
-    if certified:
-        status = (f"certified: rate alpha = {alpha:.6g} with P(t) of degree {degree}, verified "
-                  f"margins: grid {margin_grid:.3g} > 0, {proof_name} (every t) {proof:.3g} > 0; "
-                  f"kappa = {kappa:.6g}")
-    else:
-        reasons = []
-        if solver_status not in (cp.OPTIMAL, "given"):
-            reasons.append(f"solver status {solver_status}")
-        if not ok_grid:
-            reasons.append(f"grid margin {margin_grid:.3g} <= 0")
-        if not ok_proof:
-            reasons.append(f"{proof_name} margin {proof:.3g} <= 0")
-        if not ok_P:
-            reasons.append("P(t) not verified positive definite")
-        status = f"not certified at alpha = {alpha:.6g}: verification failed ({', '.join(reasons)})"
-    return LyapunovCertificate(
-        certified=certified, rate=float(alpha), degree=degree if degree is not None else P.degree,
-        kappa=kappa, gamma=gamma, solver_status=solver_status, margin_grid=margin_grid,
-        margin_gram=margin_gram, p_min=p_min, p_max=p_max, solve_seconds=solve_seconds,
-        verify_seconds=verify_s, status=status, P=Pm, period=sys.period,
-        margin_lipschitz=float(margin_lip),
-    )
-
-
 def certify_rate(sys: PeriodicSystem, alpha: float, degree: int = DEFAULT_DEGREE,
                  margin: float = DEFAULT_MARGIN) -> LyapunovCertificate:
-    """Smallest-kappa periodic certificate of rate ``alpha`` (one SDP, verified)."""
+    """Smallest-kappa periodic certificate of rate ``alpha`` (one SDP, verified).
+
+    Parameters
+    ----------
+    sys : PeriodicSystem
+        The system.
+    alpha : float
+        The rate [1/s].
+    degree : int
+        Degree of P(theta).
+    margin : float
+        Margin of the decay inequality.
+
+    Returns
+    -------
+    LyapunovCertificate
+        The verified result.
+
+    Raises
+    ------
+    CertificationError
+        If alpha is not finite or the system has no Fourier coefficients.
+    """
     if not math.isfinite(alpha):
         raise CertificationError(f"alpha must be finite, got {alpha}")
     return PeriodicLyapunovProblem(sys, degree, margin).solve(alpha)
@@ -294,7 +239,19 @@ def certify_rate(sys: PeriodicSystem, alpha: float, degree: int = DEFAULT_DEGREE
 
 @dataclass(frozen=True)
 class RateSearch:
-    """Largest certified rate found by :func:`max_certified_rate`."""
+    """Largest certified rate found by :func:`max_certified_rate`.
+
+    Attributes
+    ----------
+    best : LyapunovCertificate or None
+        The certificate of the largest rate that passed (None if none did).
+    floquet : FloquetResult
+        The Floquet analysis the search started from.
+    tried : tuple of (float, bool)
+        Every rate tried and whether it was certified, in order.
+    seconds : float
+        Time taken.
+    """
 
     best: LyapunovCertificate | None
     floquet: FloquetResult
@@ -303,24 +260,91 @@ class RateSearch:
 
     @property
     def certified(self) -> bool:
+        """True when some rate was certified."""
         return self.best is not None and self.best.certified
 
     @property
     def rate(self) -> float | None:
-        return self.best.rate if self.certified else None
+        """The largest certified rate [1/s], None if none."""
+        return self.best.rate if self.best is not None and self.best.certified else None
+
+    def P(self, t: Any) -> np.ndarray:
+        """P(t) of the best certificate, at times t in seconds.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (n, n) for a scalar t, (len(t), n, n) for an array.
+
+        Raises
+        ------
+        CertificationError
+            If no rate was certified.
+        """
+        if self.best is None:
+            raise CertificationError(f"no P(t): {self.status}")
+        return self.best.P(t)
 
     @property
     def status(self) -> str:
-        if self.certified:
+        """The verdict in words."""
+        if self.best is not None and self.best.certified:
             return (f"{self.best.status}; {self.best.rate / self.floquet.rate:.4f} of the Floquet "
                     f"rate {self.floquet.rate:.6g}")
         if not self.floquet.stable:
             return f"not certified: {self.floquet.status} (no Lyapunov certificate can exist)"
         return "not certified: no rate in (0, alpha_star) passed the SDP and its verification"
 
+    def to_dict(self) -> dict[str, Any]:
+        """The search as plain numbers and lists, JSON-ready.
+
+        Returns
+        -------
+        dict
+            ``certified``, ``rate``, ``status``, the best certificate, the Floquet result and
+            the rates tried; :meth:`from_dict` reads it back.
+        """
+        return {
+            "certified": self.certified,
+            "rate": self.rate,
+            "status": self.status,
+            "best": None if self.best is None else self.best.to_dict(),
+            "floquet": self.floquet.to_dict(),
+            "tried": [[a, ok] for a, ok in self.tried],
+            "seconds": self.seconds,
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> RateSearch:
+        """Read back :meth:`to_dict`.
+
+        Parameters
+        ----------
+        data : mapping
+            As :meth:`to_dict` returns it.
+
+        Returns
+        -------
+        RateSearch
+            Equal to the one written.
+        """
+        best = data.get("best")
+        return cls(
+            best=None if best is None else LyapunovCertificate.from_dict(best),
+            floquet=FloquetResult.from_dict(data["floquet"]),
+            tried=tuple((float(a), bool(ok)) for a, ok in data["tried"]),
+            seconds=float(data["seconds"]),
+        )
+
 
 def max_certified_rate(
-    sys: PeriodicSystem, degree: int = DEFAULT_DEGREE, fractions=(0.999, 0.99, 0.95, 0.8, 0.5, 0.2, 0.0),
+    sys: PeriodicSystem, degree: int = DEFAULT_DEGREE,
+    fractions: Iterable[float] = (0.999, 0.99, 0.95, 0.8, 0.5, 0.2, 0.0),
     refine: int = 3, fl: FloquetResult | None = None, margin: float = DEFAULT_MARGIN,
 ) -> RateSearch:
     """Largest certifiable rate, searching down from the Floquet rate alpha_star.
@@ -328,6 +352,31 @@ def max_certified_rate(
     Tries alpha = f * alpha_star for the ``fractions`` (first success wins), then
     ``refine`` bisection steps between the best success and the failure above it.
     An unstable or marginal system (rho(M) >= 1) gets no SDP at all.
+
+    Parameters
+    ----------
+    sys : PeriodicSystem
+        The system (with exact Fourier coefficients).
+    degree : int
+        Degree of P(theta).
+    fractions : iterable of float
+        Fractions of alpha_star to try, largest first.
+    refine : int
+        Bisection steps after the first success.
+    fl : FloquetResult, optional
+        Floquet analysis of ``sys``, if already done.
+    margin : float
+        Margin of the decay inequality.
+
+    Returns
+    -------
+    RateSearch
+        The best certificate (``best.P(t)``), the Floquet result and every rate tried.
+
+    Raises
+    ------
+    ConfigError
+        If the SDP of this degree is too large to solve here.
     """
     t0 = time.perf_counter()
     fl = fl or floquet(sys)

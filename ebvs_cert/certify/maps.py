@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -25,7 +26,25 @@ __all__ = ["StabilityMap", "stability_map", "plot_stability_map"]
 
 @dataclass(frozen=True)
 class StabilityMap:
-    """Floquet rate on an (omega, delta) grid and an (omega, a) grid at the setup's K."""
+    """Floquet rate on an (omega, delta) grid and an (omega, a) grid at the setup's K.
+
+    Attributes
+    ----------
+    omega, delta, amplitude : numpy.ndarray
+        The grid axes [rad/s], [-], [m].
+    rate : numpy.ndarray
+        alpha_star, shape (len(delta), len(omega)).
+    corollary1 : numpy.ndarray
+        Where Corollary 1 certifies (bool, same shape).
+    rate_a : numpy.ndarray
+        alpha_star over (amplitude, omega) at the setup's K.
+    sdp_points : numpy.ndarray
+        (m, 3): omega, delta, certified rate (nan: not certified).
+    K, p1 : float
+        Gain and damping used.
+    seconds : float
+        Time taken.
+    """
 
     omega: np.ndarray
     delta: np.ndarray
@@ -39,6 +58,13 @@ class StabilityMap:
     seconds: float
 
     def to_dict(self) -> dict[str, Any]:
+        """The map as nested lists, JSON-ready.
+
+        Returns
+        -------
+        dict
+            One key per field; :meth:`from_dict` reads it back.
+        """
         return {
             "omega": self.omega.tolist(), "delta": self.delta.tolist(),
             "floquet_rate": self.rate.tolist(), "corollary1_certified": self.corollary1.tolist(),
@@ -46,6 +72,38 @@ class StabilityMap:
             "sdp_points": self.sdp_points.tolist(), "K": self.K, "p1": self.p1,
             "seconds": self.seconds,
         }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> StabilityMap:
+        """Read back :meth:`to_dict`.
+
+        Parameters
+        ----------
+        data : mapping
+            As :meth:`to_dict` returns it.
+
+        Returns
+        -------
+        StabilityMap
+            Equal to the one written.
+        """
+        return cls(
+            omega=np.asarray(data["omega"], dtype=float), delta=np.asarray(data["delta"], dtype=float),
+            rate=np.asarray(data["floquet_rate"], dtype=float),
+            corollary1=np.asarray(data["corollary1_certified"], dtype=bool),
+            amplitude=np.asarray(data["amplitude"], dtype=float),
+            rate_a=np.asarray(data["floquet_rate_amplitude"], dtype=float),
+            sdp_points=np.asarray(data["sdp_points"], dtype=float).reshape(-1, 3),
+            K=float(data["K"]), p1=float(data["p1"]), seconds=float(data["seconds"]),
+        )
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, StabilityMap):
+            return NotImplemented
+        return all(np.array_equal(getattr(self, f.name), getattr(other, f.name), equal_nan=True)
+                   for f in dataclasses.fields(self))
+
+    __hash__ = None  # type: ignore[assignment]  # arrays are not hashable
 
 
 def _rate(setup: Setup, omega: float, delta: float) -> float:
@@ -62,6 +120,31 @@ def stability_map(
 
     ``sdp_n`` x ``sdp_n`` points of the (omega, delta) grid also get a periodic
     certificate at 0.9 alpha_star (markers in the plot); 0 skips them.
+
+    Parameters
+    ----------
+    setup : Setup
+        Plant (forward p1) and gain K.
+    omega, delta, amplitude : tuple of float
+        Ranges of the axes (delta on a log scale).
+    n : int
+        Points per axis.
+    sdp_n : int
+        Points per axis of the SDP sub-grid (0: none).
+    degree : int
+        Degree of P(theta) for those points.
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    StabilityMap
+        The grids of alpha_star and the certified points.
+
+    Raises
+    ------
+    ConfigError
+        If the SDP of this degree is too large to solve here.
     """
     t0 = time.perf_counter()
     W = np.linspace(*omega, n)
@@ -71,7 +154,7 @@ def stability_map(
     rate = np.empty((n, n))
     cor = np.zeros((n, n), dtype=bool)
     rate_a = np.empty((n, n))
-    it = range(n)
+    it: Iterable[int] = range(n)
     if progress:
         from tqdm.auto import tqdm
 
@@ -99,8 +182,23 @@ def stability_map(
                         time.perf_counter() - t0)
 
 
-def plot_stability_map(m: StabilityMap, path: str | None = None, setup: Setup | None = None):
-    """Two panels: delta vs omega and a vs omega, coloured by alpha_star."""
+def plot_stability_map(m: StabilityMap, path: str | None = None, setup: Setup | None = None) -> Any:
+    """Two panels: delta vs omega and a vs omega, coloured by alpha_star.
+
+    Parameters
+    ----------
+    m : StabilityMap
+        The computed map.
+    path : str, optional
+        Where to save a PNG (nothing saved by default).
+    setup : Setup, optional
+        Marked with a star when given.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
 
     import matplotlib.pyplot as plt
     from matplotlib.colors import Normalize, TwoSlopeNorm

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
@@ -19,16 +20,18 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from ..exceptions import CertificationError
 from ..model.control_law import SYM, T, linearisation
 from ..setup import Setup
 from .corollaries import ConstantPCertificate, corollary1_for_setup
-from .iss import IssResult, iss_radius
-from .ltv import FloquetResult, PeriodicSystem, floquet, kappa_star, trig_coefficients_symbolic
+from .iss import IssResult, check_ellipsoid_size, iss_radius
+from .ltv import FloquetResult, PeriodicSystem, floquet, kappa_star, require_trig, trig_coefficients_symbolic
 from .lyapunov import (
     DEFAULT_DEGREE,
     LyapunovCertificate,
     PeriodicLyapunovProblem,
     RateSearch,
+    check_lyapunov_size,
     max_certified_rate,
 )
 
@@ -36,17 +39,20 @@ __all__ = ["orbit_system", "SetupCertificate", "certify_setup"]
 
 
 @lru_cache(maxsize=1)
-def _orbit_fourier():
+def _orbit_fourier() -> tuple[Callable[..., Any], list[Callable[..., Any]], list[Callable[..., Any]]]:
     """Fourier coefficients of A(t) in theta = 2 omega t, derived once, as numpy functions."""
-    c0, cos, sin = trig_coefficients_symbolic(linearisation(), T, sp.pi / SYM.omega)
+    coeffs = trig_coefficients_symbolic(linearisation(), T, sp.pi / SYM.omega)
+    if coeffs is None:  # pragma: no cover - the linearisation of law (8) is a trig polynomial
+        raise CertificationError("the linearisation is not a trigonometric polynomial in t")
+    c0, cos, sin = coeffs
     args = (SYM.p1, SYM.delta, SYM.omega)
     return (sp.lambdify(args, c0, "numpy"), [sp.lambdify(args, c, "numpy") for c in cos],
             [sp.lambdify(args, c, "numpy") for c in sin])
 
 
 def orbit_system(setup: Setup, p1: float | None = None, delta: float | None = None,
-                 fast: bool = False):
-    """The linearisation A(t) of ``setup`` as a :class:`~ebvs_cert.certify.ltv.PeriodicSystem`.
+                 fast: bool = False) -> PeriodicSystem:
+    """The linearisation A(t) of law (8) about the orbit, as a periodic system.
 
     Built from the symbolic derivation, period pi / omega, disturbance input
     b = [0, 1]^T (an acceleration). By default A(t) is the lambdified symbolic
@@ -54,6 +60,22 @@ def orbit_system(setup: Setup, p1: float | None = None, delta: float | None = No
     verification evaluates A(t) independently of the SDP's coefficients;
     ``fast=True`` builds the system from the (once-derived) coefficients alone,
     for sweeps.
+
+    Parameters
+    ----------
+    setup : Setup
+        Plant, orbit and gain.
+    p1 : float, optional
+        Velocity damping [1/s]; the forward value by default.
+    delta : float, optional
+        delta = K a^2; the setup's by default.
+    fast : bool
+        Build from the cached Fourier coefficients alone.
+
+    Returns
+    -------
+    PeriodicSystem
+        The error dynamics xi' = A(t) xi + b d, with exact Fourier coefficients.
     """
     vals = (setup.plant.p1_fwd if p1 is None else p1, setup.delta if delta is None else delta,
             setup.orbit.omega)
@@ -70,7 +92,30 @@ def orbit_system(setup: Setup, p1: float | None = None, delta: float | None = No
 
 @dataclass(frozen=True)
 class SetupCertificate:
-    """Everything ``ebvs-cert certify`` reports for a setup."""
+    """Everything ``ebvs-cert certify`` reports for a setup.
+
+    ``cert.P(t)`` is the P(t) of the largest certified rate (t in seconds); the ISS
+    ellipsoid's is ``cert.iss.ellipsoid.P(t)``.
+
+    Attributes
+    ----------
+    floquet : FloquetResult
+        Floquet analysis of the linearisation (the exact rate alpha_star).
+    rate_search : RateSearch
+        The largest certified rate and its periodic P(t).
+    kappa_alpha : float
+        The rate at which kappa is certified (Corollary 1's alpha when it applies).
+    kappa_cert : LyapunovCertificate
+        The certificate at ``kappa_alpha``.
+    kappa_star : float
+        The exact transient constant at ``kappa_alpha`` (a lower bound for any certificate).
+    constant_P : ConstantPCertificate
+        Corollary 1's constant-P certificate.
+    iss : IssResult or None
+        The ISS radii of Corollary 2 and the certified ellipsoid (None when skipped).
+    seconds : dict of str to float
+        Time of each step.
+    """
 
     floquet: FloquetResult
     rate_search: RateSearch
@@ -83,9 +128,38 @@ class SetupCertificate:
 
     @property
     def certified(self) -> bool:
+        """True when some rate was certified."""
         return self.rate_search.certified
 
+    def P(self, t: Any) -> np.ndarray:
+        """P(t) of the largest certified rate, at times t in seconds.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (2, 2) for a scalar t, (len(t), 2, 2) for an array.
+
+        Raises
+        ------
+        CertificationError
+            If no rate was certified.
+        """
+        return self.rate_search.P(t)
+
     def to_dict(self) -> dict[str, Any]:
+        """The report ``ebvs-cert certify --json`` prints.
+
+        Returns
+        -------
+        dict
+            The summary keys, plus ``rate_search``, ``floquet`` and ``kappa_certificate``
+            in full so that :meth:`from_dict` reads it back.
+        """
         fl = self.floquet.to_dict()
         rs = self.rate_search
         return {
@@ -109,16 +183,77 @@ class SetupCertificate:
             "constant_P": self.constant_P.to_dict(),
             "iss": self.iss.to_dict() if self.iss is not None else None,
             "seconds": self.seconds,
+            "floquet": fl,
+            "rate_search": rs.to_dict(),
+            "kappa_certificate": self.kappa_cert.to_dict(),
         }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> SetupCertificate:
+        """Read back :meth:`to_dict`.
+
+        Parameters
+        ----------
+        data : mapping
+            As :meth:`to_dict` returns it.
+
+        Returns
+        -------
+        SetupCertificate
+            Equal to the one written.
+        """
+        return cls(
+            floquet=FloquetResult.from_dict(data["floquet"]),
+            rate_search=RateSearch.from_dict(data["rate_search"]),
+            kappa_alpha=float(data["kappa"]["alpha"]),
+            kappa_cert=LyapunovCertificate.from_dict(data["kappa_certificate"]),
+            kappa_star=float(data["kappa"]["kappa_star"]),
+            constant_P=ConstantPCertificate.from_dict(data["constant_P"]),
+            iss=None if data.get("iss") is None else IssResult.from_dict(data["iss"]),
+            seconds={k: float(v) for k, v in data["seconds"].items()},
+        )
 
 
 def certify_setup(setup: Setup, degree: int | None = None, iss: bool = True,
                   iss_degree: int = 2) -> SetupCertificate:
-    """Floquet, the largest certified rate, kappa at the paper's rate and the ISS radii."""
+    """Floquet, the largest certified rate, kappa at the paper's rate and the ISS radii.
+
+    Parameters
+    ----------
+    setup : Setup
+        The setup whose orbit is certified.
+    degree : int, optional
+        Degree of the periodic P(theta); :data:`~ebvs_cert.certify.lyapunov.DEFAULT_DEGREE`
+        by default.
+    iss : bool
+        Also compute the ISS radii of Corollary 2 (the slow part).
+    iss_degree : int
+        Degree of the invariant ellipsoid's P(theta).
+
+    Returns
+    -------
+    SetupCertificate
+        ``cert.certified``, ``cert.P(t)``, Corollary 1's certificate, kappa and the ISS radii.
+
+    Raises
+    ------
+    ConfigError
+        If an SDP of the requested degree is too large to solve here (checked before
+        any solve).
+
+    Notes
+    -----
+    ``cert = certify_setup(paper_setup(), iss=False)`` takes a few seconds; then
+    ``cert.P(t)`` is the certified P at t seconds and ``cert.to_dict()`` the JSON report.
+    """
     degree = DEFAULT_DEGREE if degree is None else degree
     sec: dict[str, float] = {}
     t0 = time.perf_counter()
     sys = orbit_system(setup)
+    a_degree = require_trig(sys).degree
+    check_lyapunov_size(sys.n, degree, a_degree)  # refuse oversized SDPs before any long work
+    if iss:
+        check_ellipsoid_size(sys.n, iss_degree, a_degree)
     sec["build"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     fl = floquet(sys)
@@ -131,7 +266,7 @@ def certify_setup(setup: Setup, degree: int | None = None, iss: bool = True,
         kc = PeriodicLyapunovProblem(sys, degree).solve(alpha_k)
     else:
         kc = LyapunovCertificate(False, alpha_k, degree, None, None, "skipped", None, None, None,
-                                 None, 0.0, 0.0, f"not certified: {fl.status}")
+                                 None, 0.0, 0.0, f"not certified: {fl.status}", period=sys.period)
     sec["sdp"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     ks = kappa_star(sys, alpha_k) if fl.stable else math.inf

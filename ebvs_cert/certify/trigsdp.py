@@ -22,12 +22,15 @@ expressions (the SDP), so both sides use one product rule.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Mapping
 from functools import cache, lru_cache
+from typing import Any
 
 import cvxpy as cp
 import numpy as np
 
-from .ltv import TrigMatrix
+from ..exceptions import ConfigError
+from .fourier import TrigMatrix
 
 __all__ = [
     "basis_size",
@@ -37,11 +40,103 @@ __all__ = [
     "gram_residual",
     "gram_lower_bound",
     "trig_of_matrix",
+    "gram_side",
+    "sdp_cost",
+    "check_sdp_size",
+    "MAX_SDP_COST",
 ]
+
+#: Largest :func:`sdp_cost` an SDP may have. Clarabel factors one dense block of
+#: svec(side)^2 entries per Gram matrix, so this bounds memory and time. Measured on
+#: the 2-core build machine (shared), one solve of the rate SDP (compilation included):
+#: 2 states (the paper's orbit), degree 4 0.3 s, 8 2.5 s, 12 5 s, 16 8 s, 20 19 s,
+#: 24 53 s (cost 5.5e6); 4 states, degree 4 1.2 s, 8 30 s (3.7e6), 10 67 s (7.7e6);
+#: degree 100 on 2 states (cost 1.4e9, about 11 GB of dense blocks) ran the machine out
+#: of 24 GB. The cap keeps one solve under about a minute: degree <= 24 for 2 states,
+#: <= 8 for 4.
+MAX_SDP_COST = 6_000_000
 
 
 def basis_size(degree: int) -> int:
+    """Number of real basis functions 1, cos k theta, sin k theta up to ``degree``.
+
+    Parameters
+    ----------
+    degree : int
+        Highest harmonic.
+
+    Returns
+    -------
+    int
+        2 degree + 1.
+    """
     return 2 * degree + 1
+
+
+def gram_side(degree: int, n: int) -> int:
+    """Side of the Gram matrix X proving an (n, n) polynomial of ``degree`` nonnegative.
+
+    Parameters
+    ----------
+    degree : int
+        Degree D of the polynomial L(theta).
+    n : int
+        Its size.
+
+    Returns
+    -------
+    int
+        n (2 ceil(D / 2) + 1).
+    """
+    return n * basis_size(math.ceil(degree / 2))
+
+
+def sdp_cost(sides: Iterable[int], n: int) -> int:
+    """Size estimate of an SDP from the sides of its Gram matrices.
+
+    Parameters
+    ----------
+    sides : iterable of int
+        The side of each PSD Gram matrix.
+    n : int
+        The state dimension.
+
+    Returns
+    -------
+    int
+        (n / 2) sum of svec(side)^2, svec(side) = side (side + 1) / 2: the entries of the
+        dense blocks an interior-point solver factors (memory), weighted by n / 2 because the
+        time per entry grows with the state dimension (measured; see :data:`MAX_SDP_COST`).
+    """
+    return n * sum((s * (s + 1) // 2) ** 2 for s in sides) // 2
+
+
+def check_sdp_size(sides: Iterable[int], n: int, what: str) -> None:
+    """Refuse an SDP too large to solve here, before any cvxpy object is built.
+
+    Parameters
+    ----------
+    sides : iterable of int
+        The side of each Gram matrix (see :func:`gram_side`).
+    n : int
+        The state dimension.
+    what : str
+        The problem in words (degree, states), for the message.
+
+    Raises
+    ------
+    ConfigError
+        If :func:`sdp_cost` exceeds :data:`MAX_SDP_COST`.
+    """
+    sides = list(sides)
+    cost = sdp_cost(sides, n)
+    if cost > MAX_SDP_COST:
+        raise ConfigError(
+            f"{what} is too large: Gram matrices of side {max(sides)} give an SDP of size "
+            f"{cost:.2g} (limit {MAX_SDP_COST:.2g}, about a minute per solve; memory and time grow "
+            f"with the square of svec(side), and degree 100 on 2 states needs over 24 GB); lower the "
+            f"degree (degree 4 certifies the paper's setup at 0.99 of the Floquet rate)"
+        )
 
 
 def _key(i: int) -> tuple[str, int]:
@@ -59,7 +154,18 @@ def _index(kind: str, k: int) -> int | None:
 
 @cache
 def product_rule(i: int, j: int) -> tuple[tuple[int, float], ...]:
-    """b_i(theta) b_j(theta) as a combination of basis functions: ((index, coef), ...)."""
+    """b_i(theta) b_j(theta) as a combination of basis functions.
+
+    Parameters
+    ----------
+    i, j : int
+        Basis indices (0 -> 1, 2k-1 -> cos k theta, 2k -> sin k theta).
+
+    Returns
+    -------
+    tuple of (int, float)
+        ((index, coefficient), ...).
+    """
     (ti, a), (tj, b) = _key(i), _key(j)
     out: dict[int, float] = {}
 
@@ -87,25 +193,53 @@ def product_rule(i: int, j: int) -> tuple[tuple[int, float], ...]:
 
 
 class TrigPoly:
-    """Matrix trig polynomial with numeric or cvxpy coefficients, by basis index."""
+    """Matrix trig polynomial with numeric or cvxpy coefficients, by basis index.
 
-    def __init__(self, coeffs: dict[int, object], shape: tuple[int, int]):
-        self.coeffs = {k: v for k, v in coeffs.items()}
-        self.shape = shape
+    Parameters
+    ----------
+    coeffs : mapping of int to array or cvxpy expression
+        Coefficient of each basis function (0 -> 1, 2k-1 -> cos k theta, 2k -> sin k theta).
+    shape : tuple of int
+        (rows, columns) of every coefficient.
+    """
+
+    def __init__(self, coeffs: Mapping[int, Any], shape: tuple[int, ...]) -> None:
+        self.coeffs: dict[int, Any] = dict(coeffs)
+        self.shape: tuple[int, ...] = tuple(shape)
 
     @property
     def degree(self) -> int:
+        """The highest harmonic present."""
         return max(((i + 1) // 2 for i in self.coeffs), default=0)
 
     @classmethod
     def from_trig_matrix(cls, M: TrigMatrix) -> TrigPoly:
-        c = {0: M.c0}
+        """The same polynomial from a :class:`~ebvs_cert.certify.ltv.TrigMatrix`.
+
+        Parameters
+        ----------
+        M : TrigMatrix
+            Numeric coefficients.
+
+        Returns
+        -------
+        TrigPoly
+            Coefficients by basis index.
+        """
+        c: dict[int, Any] = {0: M.c0}
         for k in range(1, M.degree + 1):
             c[2 * k - 1] = M.cos[k - 1]
             c[2 * k] = M.sin[k - 1]
         return cls(c, M.c0.shape)
 
     def T(self) -> TrigPoly:
+        """The transpose M(theta)^T.
+
+        Returns
+        -------
+        TrigPoly
+            Every coefficient transposed.
+        """
         return TrigPoly({k: v.T for k, v in self.coeffs.items()}, self.shape[::-1])
 
     def __add__(self, other: TrigPoly) -> TrigPoly:
@@ -120,11 +254,23 @@ class TrigPoly:
     def __sub__(self, other: TrigPoly) -> TrigPoly:
         return self + (-other)
 
-    def scale(self, s) -> TrigPoly:
+    def scale(self, s: Any) -> TrigPoly:
+        """s M(theta).
+
+        Parameters
+        ----------
+        s : float or cvxpy expression
+            A scalar.
+
+        Returns
+        -------
+        TrigPoly
+            The scaled polynomial.
+        """
         return TrigPoly({k: s * v for k, v in self.coeffs.items()}, self.shape)
 
     def __matmul__(self, other: TrigPoly) -> TrigPoly:
-        c: dict[int, object] = {}
+        c: dict[int, Any] = {}
         for i, a in self.coeffs.items():
             for j, b in other.coeffs.items():
                 prod = a @ b
@@ -134,8 +280,14 @@ class TrigPoly:
         return TrigPoly(c, (self.shape[0], other.shape[1]))
 
     def derivative(self) -> TrigPoly:
-        """d/dtheta."""
-        c: dict[int, object] = {}
+        """d/dtheta.
+
+        Returns
+        -------
+        TrigPoly
+            The derivative in theta.
+        """
+        c: dict[int, Any] = {}
         for i, v in self.coeffs.items():
             kind, k = _key(i)
             if k == 0:
@@ -146,18 +298,43 @@ class TrigPoly:
                 c[2 * k - 1] = k * v
         return TrigPoly(c, self.shape)
 
-    def add_constant(self, M) -> TrigPoly:
+    def add_constant(self, M: Any) -> TrigPoly:
+        """M(theta) + M.
+
+        Parameters
+        ----------
+        M : array or cvxpy expression
+            A constant matrix of the polynomial's shape.
+
+        Returns
+        -------
+        TrigPoly
+            The sum.
+        """
         c = dict(self.coeffs)
         c[0] = c[0] + M if 0 in c else M
         return TrigPoly(c, self.shape)
 
     # numeric helpers -------------------------------------------------
     def value(self) -> TrigPoly:
-        """Numeric copy (cvxpy expressions replaced by their values)."""
+        """Numeric copy (cvxpy expressions replaced by their values).
+
+        Returns
+        -------
+        TrigPoly
+            Coefficients as float arrays.
+        """
         return TrigPoly({k: np.asarray(getattr(v, "value", v), dtype=float)
                          for k, v in self.coeffs.items()}, self.shape)
 
     def to_trig_matrix(self) -> TrigMatrix:
+        """The numeric polynomial as a :class:`~ebvs_cert.certify.ltv.TrigMatrix`.
+
+        Returns
+        -------
+        TrigMatrix
+            (c0, cos, sin) arrays.
+        """
         d = self.degree
         z = np.zeros(self.shape)
         c0 = np.asarray(self.coeffs.get(0, z), dtype=float)
@@ -169,6 +346,18 @@ class TrigPoly:
 
 
 def trig_of_matrix(M: TrigMatrix) -> TrigPoly:
+    """Same as :meth:`TrigPoly.from_trig_matrix`.
+
+    Parameters
+    ----------
+    M : TrigMatrix
+        Numeric coefficients.
+
+    Returns
+    -------
+    TrigPoly
+        Coefficients by basis index.
+    """
     return TrigPoly.from_trig_matrix(M)
 
 
@@ -187,7 +376,21 @@ def _gram_maps(m: int, n: int) -> tuple[dict[int, np.ndarray], np.ndarray]:
 
 
 def gram_constraint(L: TrigPoly, n: int) -> tuple[cp.Variable, list[cp.Constraint], int]:
-    """Constraints proving L(theta) >= 0 for every theta; returns (X, constraints, m)."""
+    """Constraints proving L(theta) >= 0 for every theta (matrix Fejer-Riesz).
+
+    Parameters
+    ----------
+    L : TrigPoly
+        (n, n) symmetric polynomial with cvxpy or numeric coefficients.
+    n : int
+        Its size.
+
+    Returns
+    -------
+    tuple
+        (X, constraints, m): the PSD Gram variable, the coefficient equalities and the
+        half-degree m = ceil(D / 2).
+    """
     m = math.ceil(L.degree / 2)
     maps, R = _gram_maps(m, n)
     X = cp.Variable((n * basis_size(m), n * basis_size(m)), PSD=True)
@@ -203,7 +406,24 @@ def gram_constraint(L: TrigPoly, n: int) -> tuple[cp.Variable, list[cp.Constrain
 
 
 def gram_residual(L: TrigPoly, X: np.ndarray, m: int, n: int) -> float:
-    """sum_q ||L_q - (phi^T X phi)_q||_2: a bound on sup_theta ||L - phi^T X phi||."""
+    """sum_q ||L_q - (phi^T X phi)_q||_2: a bound on sup_theta ||L - phi^T X phi||.
+
+    Parameters
+    ----------
+    L : TrigPoly
+        Numeric polynomial.
+    X : numpy.ndarray
+        Gram matrix.
+    m : int
+        Half-degree of the Gram basis.
+    n : int
+        Size of L.
+
+    Returns
+    -------
+    float
+        The residual bound.
+    """
     maps, R = _gram_maps(m, n)
     zero = np.zeros((n, n))
     res = 0.0
@@ -219,6 +439,22 @@ def gram_lower_bound(L: TrigPoly, X: np.ndarray, m: int, n: int) -> float:
 
     phi^T phi = (1 + m) I exactly, so phi^T X phi >= (1 + m) lambda_min(X) I, and
     the coefficient residual R = L - phi^T X phi has sup ||R|| <= sum_q ||R_q||.
+
+    Parameters
+    ----------
+    L : TrigPoly
+        Numeric polynomial.
+    X : numpy.ndarray
+        The solver's Gram matrix.
+    m : int
+        Half-degree of the Gram basis.
+    n : int
+        Size of L.
+
+    Returns
+    -------
+    float
+        (1 + m) lambda_min(X) - sum_q ||R_q||.
     """
     Xs = 0.5 * (X + X.T)
     return (1 + m) * float(np.linalg.eigvalsh(Xs)[0]) - gram_residual(L, Xs, m, n)

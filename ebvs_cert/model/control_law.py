@@ -17,12 +17,15 @@ Examples
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import sympy as sp
 
-from ..setup import Setup
+from ..exceptions import ConfigError
+from ..setup import SWITCHES, Setup, paper_setup
 
 __all__ = [
     "T",
@@ -41,12 +44,21 @@ __all__ = [
     "casadi_law",
 ]
 
+#: Time t [s], the one free variable of law (8) and of A(t).
 T = sp.Symbol("t", real=True)
+
+#: A numeric A(t): time [s] -> (2, 2) array.
+MatrixOfTime = Callable[[float], np.ndarray]
 
 
 @dataclass(frozen=True)
 class LawSymbols:
-    """Symbols of the law and plant (positive where physics says so)."""
+    """Symbols of law (8) and of the plant (positive where physics says so).
+
+    ``p1, p2, p3`` are the plant constants, ``a, omega`` the orbit, ``K`` the gain,
+    ``delta = K a^2`` and ``eta`` the entry P[1, 1] of Corollary 1; ``x, xdot`` the
+    state and ``xv_hat, v_hat`` the event-based estimates of x xdot and xdot (Theorem 1).
+    """
 
     p1: sp.Symbol = sp.Symbol("p1", positive=True)
     p2: sp.Symbol = sp.Symbol("p2", positive=True)
@@ -62,11 +74,23 @@ class LawSymbols:
     v_hat: sp.Symbol = sp.Symbol("v_hat", real=True)
 
 
+#: The default symbols used throughout the derivations.
 SYM = LawSymbols()
 
 
 def law_expression(s: LawSymbols = SYM) -> sp.Expr:
-    """Law (8) in t, xv_hat, v_hat, with (xv_hat)(v_hat) standing for x xdot^2."""
+    """Law (8) in t, xv_hat, v_hat, with (xv_hat)(v_hat) standing for x xdot^2.
+
+    Parameters
+    ----------
+    s : LawSymbols
+        The symbols to build it from.
+
+    Returns
+    -------
+    sympy.Expr
+        The duty u of law (8).
+    """
     wt = s.omega * T
     return (
         s.p1 * s.a * s.omega * sp.cos(wt)
@@ -77,7 +101,18 @@ def law_expression(s: LawSymbols = SYM) -> sp.Expr:
 
 
 def closed_loop_acceleration(s: LawSymbols = SYM) -> sp.Expr:
-    """xddot of the plant under law (8) with ideal feedback xv_hat = x xdot, v_hat = xdot."""
+    """xddot of the plant under law (8) with ideal feedback xv_hat = x xdot, v_hat = xdot.
+
+    Parameters
+    ----------
+    s : LawSymbols
+        The symbols to build it from.
+
+    Returns
+    -------
+    sympy.Expr
+        The closed-loop acceleration in t, x, xdot.
+    """
     u = law_expression(s).subs({s.xv_hat: s.x * s.xdot, s.v_hat: s.xdot})
     return sp.expand(-s.p1 * s.xdot + s.p2 * u - s.p3)
 
@@ -85,8 +120,20 @@ def closed_loop_acceleration(s: LawSymbols = SYM) -> sp.Expr:
 def linearisation(s: LawSymbols = SYM, in_delta: bool = True) -> sp.Matrix:
     """A(t) of the error xi = (x - x*, xdot - x*dot) linearised about x* = a sin(wt).
 
-    Derived by substituting x = x* + e1, xdot = x*dot + e2 into the closed loop,
-    taking the Jacobian at e = 0 and (``in_delta``) writing K a^2 = delta.
+    Derived by substituting x = x* + e1, xdot = x*dot + e2 into the closed loop of
+    law (8), taking the Jacobian at e = 0 and (``in_delta``) writing K a^2 = delta.
+
+    Parameters
+    ----------
+    s : LawSymbols
+        The symbols to build it from.
+    in_delta : bool
+        Write the result in delta = K a^2 instead of K and a.
+
+    Returns
+    -------
+    sympy.Matrix
+        The 2 x 2 matrix A(t).
     """
     e1, e2 = sp.symbols("e1 e2", real=True)
     xs = s.a * sp.sin(s.omega * T)
@@ -101,19 +148,54 @@ def linearisation(s: LawSymbols = SYM, in_delta: bool = True) -> sp.Matrix:
 
 
 def corollary1_P(s: LawSymbols = SYM) -> sp.Matrix:
-    """The constant P = [[1, 1/p1], [1/p1, eta]] of Corollary 1."""
+    """The constant P = [[1, 1/p1], [1/p1, eta]] of Corollary 1.
+
+    Parameters
+    ----------
+    s : LawSymbols
+        The symbols to build it from.
+
+    Returns
+    -------
+    sympy.Matrix
+        P in p1 and eta.
+    """
     return sp.Matrix([[1, 1 / s.p1], [1 / s.p1, s.eta]])
 
 
 def corollary1_Q(s: LawSymbols = SYM) -> sp.Matrix:
-    """Q(t) = -(P A(t) + A(t)^T P) / 2, derived from :func:`linearisation`."""
+    """Q(t) = -(P A(t) + A(t)^T P) / 2 of Corollary 1, derived from :func:`linearisation`.
+
+    Parameters
+    ----------
+    s : LawSymbols
+        The symbols to build it from.
+
+    Returns
+    -------
+    sympy.Matrix
+        Q(t) in t, p1, delta, omega and eta.
+    """
     A = linearisation(s)
     P = corollary1_P(s)
     return (-(P * A + A.T * P) / 2).applyfunc(lambda e: sp.simplify(sp.expand(e)))
 
 
-def numeric_linearisation(setup: Setup, p1: float | None = None):
-    """A(t) of ``setup`` as a numpy function t -> (2, 2) array (forward p1 by default)."""
+def numeric_linearisation(setup: Setup, p1: float | None = None) -> MatrixOfTime:
+    """A(t) of ``setup`` as a numpy function t -> (2, 2) array.
+
+    Parameters
+    ----------
+    setup : Setup
+        Plant, orbit and gain.
+    p1 : float, optional
+        Velocity damping [1/s]; the forward value by default.
+
+    Returns
+    -------
+    callable
+        t [s] -> A(t), a (2, 2) array.
+    """
     A = linearisation()
     vals = {
         SYM.p1: setup.plant.p1_fwd if p1 is None else p1,
@@ -135,17 +217,37 @@ _PARAM_SYMBOLS = sp.symbols(" ".join(PARAM_NAMES), real=True)
 
 
 def switching_law_expression(s: LawSymbols = SYM, switch: str = "v_hat") -> sp.Expr:
-    """Law (8) with p1, p2, p3 blended by (1 + tanh(beta v_hat)) / 2 (the paper's switch) or,
-    with ``switch="reference"``, by (1 + tanh(beta cos(omega t))) / 2: the sign of the orbit's
+    """Law (8) with its forward/backward plant constants blended smoothly.
+
+    p1, p2, p3 are blended by (1 + tanh(beta v_hat)) / 2 (the paper's switch) or, with
+    ``switch="reference"``, by (1 + tanh(beta cos(omega t))) / 2: the sign of the orbit's
     velocity, which the estimate loses near each reversal (a DVS pixel needs 2C of contrast
-    before it fires the other polarity)."""
+    before it fires the other polarity).
+
+    Parameters
+    ----------
+    s : LawSymbols
+        The symbols to build it from.
+    switch : {"v_hat", "reference"}
+        What picks the forward or backward constants.
+
+    Returns
+    -------
+    sympy.Expr
+        u in t, xv_hat, v_hat and the symbols of :data:`PARAM_NAMES`.
+
+    Raises
+    ------
+    ConfigError
+        If ``switch`` is not one of :data:`~ebvs_cert.setup.SWITCHES`.
+    """
     P = dict(zip(PARAM_NAMES, _PARAM_SYMBOLS))
     if switch == "v_hat":
         sw = (1 + sp.tanh(P["beta"] * s.v_hat)) / 2
     elif switch == "reference":
         sw = (1 + sp.tanh(P["beta"] * sp.cos(P["omega"] * T))) / 2
     else:
-        raise ValueError(f"switch must be 'v_hat' or 'reference', got {switch!r}")
+        raise ConfigError(f"switch must be one of {SWITCHES}, got {switch!r}")
     blend = {
         s.p1: sw * P["p1_fwd"] + (1 - sw) * P["p1_bwd"],
         s.p2: sw * P["p2_fwd"] + (1 - sw) * P["p2_bwd"],
@@ -156,40 +258,72 @@ def switching_law_expression(s: LawSymbols = SYM, switch: str = "v_hat") -> sp.E
 
 
 def law_parameters(setup: Setup) -> dict[str, float]:
-    """Values of :data:`PARAM_NAMES` for ``setup``."""
+    """Values of :data:`PARAM_NAMES` for ``setup``.
+
+    Parameters
+    ----------
+    setup : Setup
+        Plant, orbit and gain.
+
+    Returns
+    -------
+    dict of str to float
+        ``{name: value}`` in the order of :data:`PARAM_NAMES`.
+    """
     p = setup.plant
     return {"p1_fwd": p.p1_fwd, "p2_fwd": p.p2_fwd, "p3_fwd": p.p3_fwd, "p1_bwd": p.p1_bwd,
             "p2_bwd": p.p2_bwd, "p3_bwd": p.p3_bwd, "beta": p.beta, "a": setup.orbit.a,
             "omega": setup.orbit.omega, "K": setup.control.K}
 
 
-def _law_args():
+def _law_args() -> tuple[sp.Symbol, ...]:
     return (T, SYM.xv_hat, SYM.v_hat, *_PARAM_SYMBOLS)
 
 
-def numpy_law(setup: Setup):
-    """Law (8) with switching as a vectorised numpy function u(t, xv_hat, v_hat)."""
+def numpy_law(setup: Setup) -> Callable[[Any, Any, Any], np.ndarray]:
+    """Law (8) with switching as a vectorised numpy function u(t, xv_hat, v_hat).
+
+    Parameters
+    ----------
+    setup : Setup
+        Plant, orbit, gain and switch of the law.
+
+    Returns
+    -------
+    callable
+        ``u(t, xv_hat, v_hat)`` on scalars or broadcastable arrays.
+    """
     fn = sp.lambdify(_law_args(), switching_law_expression(switch=setup.control.switch), "numpy")
     vals = tuple(law_parameters(setup).values())
 
-    def u(t, xv_hat, v_hat):
+    def u(t: Any, xv_hat: Any, v_hat: Any) -> np.ndarray:
         return np.asarray(fn(np.asarray(t, float), np.asarray(xv_hat, float), np.asarray(v_hat, float),
                              *vals), dtype=float)
 
     return u
 
 
-def casadi_law(setup: Setup | None = None, parametric: bool = False):
+def casadi_law(setup: Setup | None = None, parametric: bool = False) -> Any:
     """Law (8) as ``casadi.Function('ebvs_control', [t, xv_hat, v_hat], [u])``.
 
     The parameters of ``setup`` (default: the paper's) are baked in; with
     ``parametric=True`` a fourth input ``params`` (ordered as :data:`PARAM_NAMES`)
     takes them instead. The sympy expression crosses to CasADi through lambdify,
     the one symbolic-to-numeric boundary.
+
+    Parameters
+    ----------
+    setup : Setup, optional
+        The setup whose law is built; the paper's by default.
+    parametric : bool
+        Take the parameters as a fourth input instead of baking them in.
+
+    Returns
+    -------
+    casadi.Function
+        The law, ready for CasADi's code generator.
     """
     import casadi as ca
-
-    from ..setup import paper_setup
 
     setup = setup or paper_setup()
     mapping = {"sin": ca.sin, "cos": ca.cos, "tanh": ca.tanh, "exp": ca.exp, "sqrt": ca.sqrt}

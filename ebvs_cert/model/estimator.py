@@ -26,18 +26,26 @@ xdot
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+import re
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any
 
 import numpy as np
-import scipy.optimize
 import sympy as sp
-from sympy.calculus.util import continuous_domain
 
 from ..exceptions import ProfileError
 from ..setup import Camera, Kernel, Pattern, Setup, U
+from .profile import (
+    MotionEnvelope,
+    check_profile_smooth,
+    derivatives,
+    first_order_rate,
+    ideal_net_count,
+    sup_abs,
+    symbolic_sup_affine,
+)
 
 __all__ = [
     "X",
@@ -64,140 +72,19 @@ W0 = sp.Symbol("W_0", positive=True)  # total weight sum(w)
 DT, VMAX, AMAX = sp.symbols("dt v_max a_max", positive=True)
 F1, F2, F3 = sp.symbols("F_1 F_2 F_3", nonnegative=True)
 
+#: Symbols of the derivation by name, so that its text reads back to the same expressions.
+DERIVATION_SYMBOLS: dict[str, sp.Symbol] = {
+    s.name: s for s in (X, XDOT, FX, ZS, CS, NU, NV, S_U, W0, DT, VMAX, AMAX, F1, F2, F3, U)
+}
+
+#: A numeric function of (x, xdot) on scalars or arrays.
+StateFunction = Callable[[Any, Any], np.ndarray]
+
 #: Names a profile's parameters may not take: they are the state, the time or
 #: the camera/kernel symbols of the derivation.
 RESERVED_NAMES = frozenset(
     {"x", "xdot", "t", "fx", "Z", "C", "N_u", "N_v", "S_u", "W_0", "dt", "v_max", "a_max"}
 )
-
-_NONSMOOTH = (sp.sign, sp.Heaviside, sp.DiracDelta, sp.floor, sp.ceiling, sp.frac, sp.Piecewise)
-
-
-@dataclass(frozen=True)
-class MotionEnvelope:
-    """Motion the bounds are valid for: position range and speed/acceleration bounds."""
-
-    x_min: float
-    """Smallest position x [m]."""
-    x_max: float
-    """Largest position x [m]."""
-    v_max: float
-    """Bound on |xdot| [m/s]."""
-    a_max: float
-    """Bound on |xddot| [m/s^2]."""
-
-    def __post_init__(self) -> None:
-        for name in ("x_min", "x_max", "v_max", "a_max"):
-            v = getattr(self, name)
-            if not math.isfinite(v):
-                raise ProfileError(f"MotionEnvelope.{name} must be finite, got {v}")
-        if self.x_min > self.x_max:
-            raise ProfileError(f"MotionEnvelope x_min={self.x_min} > x_max={self.x_max}")
-        if self.v_max < 0 or self.a_max < 0:
-            raise ProfileError("MotionEnvelope v_max and a_max must be >= 0")
-
-    @classmethod
-    def from_orbit(cls, a: float, omega: float, margin: float = 1.0) -> MotionEnvelope:
-        """Envelope of x = a sin(omega t), scaled by ``margin``."""
-        return cls(-margin * a, margin * a, margin * a * omega, margin * a * omega**2)
-
-
-def _derivatives(f: sp.Expr, n: int = 3) -> list[sp.Expr]:
-    out = [f]
-    for _ in range(n):
-        out.append(sp.diff(out[-1], U))
-    return out
-
-
-def _lambdify_u(expr: sp.Expr):
-    """numpy function of u; DiracDelta terms are dropped (call after the smoothness check,
-    which proves their arguments do not vanish on the range)."""
-    expr = expr.replace(sp.DiracDelta, lambda *args: sp.S.Zero)
-    fn = sp.lambdify(U, expr, "numpy")
-    return lambda s: np.asarray(fn(s) + 0 * np.asarray(s), dtype=complex if expr.has(sp.I) else float)
-
-
-def check_profile_smooth(f: sp.Expr, lo: float, hi: float, order: int = 3) -> None:
-    """Raise :class:`ProfileError` unless f is real and C^order on [lo, hi].
-
-    The check is symbolic (continuous domain of f, f', ..., f^(order) and the
-    zero sets of any sign/step functions) and numeric (finite real values on a
-    dense grid), so both poles and kinks are caught.
-    """
-    interval = sp.Interval(lo, hi)
-    for n, d in enumerate(_derivatives(f, order)):
-        for atom in d.atoms(*_NONSMOOTH):
-            if isinstance(atom, (sp.floor, sp.ceiling, sp.frac, sp.Piecewise)):
-                raise ProfileError(
-                    f"profile {f} has a piecewise part ({atom.func.__name__}); the bounds of "
-                    "Theorem 1 need f to be C^3 on the range the kernel sees"
-                )
-            zeros = sp.solveset(atom.args[0], U, domain=interval)
-            if zeros != sp.EmptySet:
-                raise ProfileError(
-                    f"profile {f} is not C^3 on [{lo}, {hi}]: its derivative of order {n} "
-                    f"jumps where {atom.args[0]} = 0 ({zeros}); move the kernel or the range"
-                )
-        try:
-            dom = continuous_domain(d, U, interval)
-        except (NotImplementedError, ValueError, TypeError):
-            dom = interval
-        if dom != interval:
-            raise ProfileError(
-                f"profile {f} is not C^3 on [{lo}, {hi}]: derivative of order {n} "
-                f"is continuous only on {dom}"
-            )
-    grid = np.linspace(lo, hi, 2049)
-    for n, d in enumerate(_derivatives(f, order)):
-        fn = sp.lambdify(U, d.replace(sp.DiracDelta, lambda *a: sp.S.Zero), "numpy")
-        with np.errstate(all="ignore"):
-            vals = np.asarray(fn(grid.astype(complex)) + 0 * grid)
-        if np.iscomplexobj(vals) and np.any(np.abs(vals.imag) > 0):
-            raise ProfileError(f"profile {f} takes complex values on [{lo}, {hi}]")
-        if not np.all(np.isfinite(vals.real)):
-            bad = grid[~np.isfinite(vals.real)][0]
-            raise ProfileError(
-                f"profile {f} (derivative of order {n}) is not finite at u = {bad:g} "
-                f"within [{lo}, {hi}]"
-            )
-
-
-def sup_abs(expr: sp.Expr, lo: float, hi: float, n_grid: int = 4097) -> float:
-    """sup of |expr(u)| over [lo, hi].
-
-    Dense grid followed by a bounded local maximisation around the five best
-    grid points, plus the end points; exact for constants and monotone pieces.
-    """
-    if lo > hi:
-        raise ValueError(f"empty interval [{lo}, {hi}]")
-    if not expr.has(U):
-        return abs(float(expr))
-    fn = _lambdify_u(expr)
-    grid = np.linspace(lo, hi, n_grid)
-    vals = np.abs(fn(grid))
-    best = float(max(vals[0], vals[-1], vals.max()))
-    h = (hi - lo) / (n_grid - 1)
-    for i in np.argsort(vals)[-5:]:
-        a, b = max(lo, grid[i] - h), min(hi, grid[i] + h)
-        if b <= a:
-            continue
-        res = scipy.optimize.minimize_scalar(
-            lambda s: -abs(float(fn(np.array([s]))[0])), bounds=(a, b), method="bounded",
-            options={"xatol": 1e-10 * max(1.0, abs(b))},
-        )
-        best = max(best, -float(res.fun))
-    return best
-
-
-def _symbolic_sup_linear(d: sp.Expr, half_width: sp.Expr) -> sp.Expr | None:
-    """sup |c1 u + c0| over |u| <= half_width when d is affine in u; else None."""
-    poly = sp.Poly(d, U) if d.is_polynomial(U) else None
-    if poly is None or poly.degree() > 1:
-        return None
-    c1 = poly.coeff_monomial(U)
-    c0 = poly.coeff_monomial(1)
-    return sp.Abs(c0) + sp.Abs(c1) * half_width
-
 
 @dataclass(frozen=True)
 class EstimatorDerivation:
@@ -221,6 +108,15 @@ class EstimatorDerivation:
         (L_time dt + L_space) / |constant| with F_n taken as sup |f^(n)| over
         |u| <= N_u (the convention that gives the paper's eps_q, F1 = N_u/sigma^2),
         when that sup is available in closed form.
+    F_paper : tuple of (sympy.Expr or None)
+        Those closed-form sups of the first three derivatives (None where not available).
+
+    Examples
+    --------
+    >>> from ebvs_cert.setup import Pattern
+    >>> d = derive_estimator(Pattern("k*u", {"k": None}))
+    >>> EstimatorDerivation.from_dict(d.to_dict()) == d
+    True
     """
 
     profile: sp.Expr
@@ -235,6 +131,13 @@ class EstimatorDerivation:
     F_paper: tuple[sp.Expr | None, sp.Expr | None, sp.Expr | None]
 
     def to_dict(self) -> dict[str, Any]:
+        """The derivation as text, JSON-ready.
+
+        Returns
+        -------
+        dict
+            Each expression as its sympy string; :meth:`from_dict` reads it back.
+        """
         return {
             "profile": str(self.profile),
             "M": str(self.M),
@@ -245,7 +148,46 @@ class EstimatorDerivation:
             "L_time": str(self.L_time),
             "L_space": str(self.L_space),
             "eps_paper": None if self.eps_paper is None else str(self.eps_paper),
+            "F_paper": [None if e is None else str(e) for e in self.F_paper],
         }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> EstimatorDerivation:
+        """Read back :meth:`to_dict`; the derivation's symbols keep their assumptions.
+
+        Parameters
+        ----------
+        data : mapping
+            As :meth:`to_dict` returns it.
+
+        Returns
+        -------
+        EstimatorDerivation
+            Equal to the one written (pattern parameters are positive symbols).
+        """
+        fp = list(data.get("F_paper", (None, None, None)))
+        return cls(
+            profile=_read_expr(data["profile"]), M=_read_expr(data["M"]),
+            constant=_read_expr(data["constant"]), isolates=_read_expr(data["isolates"]),
+            asymmetric_term=_read_expr(data["asymmetric_term"]),
+            weighted_M=_read_expr(data["weighted_M"]), L_time=_read_expr(data["L_time"]),
+            L_space=_read_expr(data["L_space"]), eps_paper=_read_optional(data.get("eps_paper")),
+            F_paper=(_read_optional(fp[0]), _read_optional(fp[1]), _read_optional(fp[2])),
+        )
+
+
+def _read_expr(text: str) -> sp.Expr:
+    """An expression of the derivation from its text: its own symbols, parameters positive."""
+    names = set(re.findall(r"[A-Za-z_][A-Za-z_0-9]*", text))
+    local: dict[str, Any] = {n: DERIVATION_SYMBOLS.get(n, sp.Symbol(n, positive=True)) for n in names}
+    for fn in ("sin", "cos", "tan", "exp", "log", "sqrt", "Abs", "tanh", "sinh", "cosh", "atan", "pi", "E",
+               "sign", "Heaviside", "DiracDelta", "I"):
+        local.pop(fn, None)
+    return sp.sympify(text, locals=local)
+
+
+def _read_optional(text: str | None) -> sp.Expr | None:
+    return None if text is None else _read_expr(text)
 
 
 @lru_cache(maxsize=128)
@@ -254,6 +196,22 @@ def derive_estimator(pattern: Pattern) -> EstimatorDerivation:
 
     Parameters of the pattern stay symbolic; the camera (fx, Z, C) and kernel
     (N_u, N_v) are the symbols ``fx, Z, C, N_u, N_v``.
+
+    Parameters
+    ----------
+    pattern : Pattern
+        The profile f(u) (results are cached per pattern).
+
+    Returns
+    -------
+    EstimatorDerivation
+        M = -(N_u N_v fx / (C Z)) xdot f'(mu) of Theorem 1, what it isolates, its lumped
+        constant and the error bounds.
+
+    Raises
+    ------
+    ProfileError
+        If the profile uses a reserved name or gives a zero estimator.
     """
     f = pattern.expr
     bad = {s.name for s in f.free_symbols} & RESERVED_NAMES
@@ -262,7 +220,7 @@ def derive_estimator(pattern: Pattern) -> EstimatorDerivation:
             f"profile {f} must be a function of u alone; it uses the reserved name(s) "
             f"{sorted(bad)} (state, time or camera symbols)"
         )
-    d1, d2, d3 = _derivatives(f)[1:]
+    d1, d2, d3 = derivatives(f)[1:]
     mu = -FX * X / ZS
     muf1 = sp.simplify(d1.subs(U, mu))
     muf2 = sp.simplify(d2.subs(U, mu))
@@ -274,9 +232,9 @@ def derive_estimator(pattern: Pattern) -> EstimatorDerivation:
     weighted = sp.simplify(-(FX / (CS * ZS)) * XDOT * (W0 * muf1 + S_U * muf2))
     L_time = (NU * NV / (2 * CS)) * (F2 * (FX * VMAX / ZS) ** 2 + F1 * (FX * AMAX / ZS))
     L_space = (NU * NV / CS) * (NU**2 / 8) * (FX * VMAX / ZS) * F3
-    F_paper = tuple(_symbolic_sup_linear(d, NU) for d in (d1, d2, d3))
+    F_paper = (symbolic_sup_affine(d1, NU), symbolic_sup_affine(d2, NU), symbolic_sup_affine(d3, NU))
     eps = None
-    if all(Fp is not None for Fp in F_paper):
+    if F_paper[0] is not None and F_paper[1] is not None and F_paper[2] is not None:
         subs = {F1: F_paper[0], F2: F_paper[1], F3: F_paper[2]}
         eps = sp.simplify((L_time.subs(subs) * DT + L_space.subs(subs) * DT) / sp.Abs(constant))
         eps = sp.simplify(sp.expand(eps))
@@ -303,6 +261,25 @@ class EstimatorBounds:
     (L_time dt + L_space) / |constant|: the bound on the error of the isolated
     quantity (x xdot, xdot, ...). ``*_paper`` use the paper's simplified
     F_n = sup |f^(n)| over |u| <= N_u.
+
+    Attributes
+    ----------
+    u_seen : tuple of float
+        Columns [px] the kernel sees over the envelope.
+    F, F_paper : tuple of float
+        sup |f^(n)|, n = 1, 2, 3, over the seen columns, and over |u| <= N_u.
+    L_time, L_space, L_space_tight : float
+        Theorem 1's constants [counts/s^2 and counts/s].
+    constant : float
+        The lumped constant of M = constant * isolates.
+    eps, eps_paper : float
+        Normalised error bounds of the isolated quantity.
+    first_moment, total_weight : float
+        sum(w u) [px] and sum(w) of the kernel.
+    dt : float
+        Counting window [s].
+    status : str
+        "ok", or why the kernel's estimate carries an extra term.
     """
 
     u_seen: tuple[float, float]
@@ -320,11 +297,29 @@ class EstimatorBounds:
     status: str = field(default="ok")
 
     def bound(self, dt: float | None = None) -> float:
-        """L_time dt^2 + L_space_tight dt: the bound on |N_net - M dt| per window."""
+        """L_time dt^2 + L_space_tight dt: Theorem 1's bound on |N_net - M dt| per window.
+
+        Parameters
+        ----------
+        dt : float, optional
+            Window [s]; the one the bounds were computed for by default.
+
+        Returns
+        -------
+        float
+            The bound [counts].
+        """
         dt = self.dt if dt is None else dt
         return self.L_time * dt**2 + self.L_space_tight * dt
 
     def to_dict(self) -> dict[str, Any]:
+        """The bounds as plain numbers, JSON-ready.
+
+        Returns
+        -------
+        dict
+            One key per field, F and F_paper split into F1..F3 and F1_paper..F3_paper.
+        """
         return {
             "u_seen": list(self.u_seen),
             "F1": self.F[0], "F2": self.F[1], "F3": self.F[2],
@@ -340,6 +335,32 @@ class EstimatorBounds:
             "dt": self.dt,
             "status": self.status,
         }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> EstimatorBounds:
+        """Read back :meth:`to_dict`.
+
+        Parameters
+        ----------
+        data : mapping
+            As :meth:`to_dict` returns it.
+
+        Returns
+        -------
+        EstimatorBounds
+            Equal to the one written.
+        """
+        lo, hi = data["u_seen"]
+        return cls(
+            u_seen=(float(lo), float(hi)),
+            F=(float(data["F1"]), float(data["F2"]), float(data["F3"])),
+            F_paper=(float(data["F1_paper"]), float(data["F2_paper"]), float(data["F3_paper"])),
+            L_time=float(data["L_time"]), L_space=float(data["L_space"]),
+            L_space_tight=float(data["L_space_tight"]), constant=float(data["constant"]),
+            eps=float(data["eps"]), eps_paper=float(data["eps_paper"]),
+            first_moment=float(data["first_moment"]), total_weight=float(data["total_weight"]),
+            dt=float(data["dt"]), status=str(data.get("status", "ok")),
+        )
 
 
 def _mu_range(camera: Camera, env: MotionEnvelope) -> tuple[float, float]:
@@ -369,7 +390,12 @@ def _numeric_subs(camera: Camera, kernel: Kernel) -> dict[sp.Symbol, float]:
 
 def _param_subs(pattern: Pattern) -> dict[sp.Symbol, float]:
     values = pattern.param_dict
-    return {sym: values[name] for name, sym in pattern.symbols().items() if values[name] is not None}
+    out: dict[sp.Symbol, float] = {}
+    for name, sym in pattern.symbols().items():
+        v = values[name]
+        if v is not None:
+            out[sym] = v
+    return out
 
 
 def estimator_bounds(
@@ -380,6 +406,24 @@ def estimator_bounds(
     dt: float,
 ) -> EstimatorBounds:
     """Evaluate Theorem 1's bounds and normalised error for a concrete setup.
+
+    Parameters
+    ----------
+    pattern : Pattern
+        The profile f(u), every parameter with a value.
+    kernel : Kernel
+        The pixel kernel.
+    camera : Camera
+        Focal length, distance and contrast threshold.
+    envelope : MotionEnvelope
+        The motion the bounds hold for.
+    dt : float
+        Counting window [s].
+
+    Returns
+    -------
+    EstimatorBounds
+        F_n, L_time, L_space, the lumped constant and the normalised error eps.
 
     Raises
     ------
@@ -394,18 +438,19 @@ def estimator_bounds(
     f = pattern.numeric_expr()
     lo, hi = _seen_interval(pattern, kernel, camera, envelope)
     check_profile_smooth(f, lo, hi)
-    d = _derivatives(f)
-    F = tuple(sup_abs(d[n], lo, hi) for n in (1, 2, 3))
-    F_paper = tuple(sup_abs(d[n], -kernel.nu, kernel.nu) for n in (1, 2, 3))
+    d = derivatives(f)
+    F = (sup_abs(d[1], lo, hi), sup_abs(d[2], lo, hi), sup_abs(d[3], lo, hi))
+    F_paper = (sup_abs(d[1], -kernel.nu, kernel.nu), sup_abs(d[2], -kernel.nu, kernel.nu),
+               sup_abs(d[3], -kernel.nu, kernel.nu))
     wabs = np.abs(kernel.weight_array()).sum(axis=0)
     W_abs = float(wabs.sum())
     u = kernel.column_u()
     g = camera.fx / camera.Z
 
-    def lt(Fs):
+    def lt(Fs: tuple[float, float, float]) -> float:
         return (W_abs / (2 * camera.C)) * (Fs[1] * (g * envelope.v_max) ** 2 + Fs[0] * g * envelope.a_max)
 
-    def ls(Fs):
+    def ls(Fs: tuple[float, float, float]) -> float:
         return (W_abs / camera.C) * (kernel.nu**2 / 8) * (g * envelope.v_max) * Fs[2]
 
     ls_tight = float((wabs * u**2).sum() / 2 / camera.C * g * envelope.v_max * F[2])
@@ -439,38 +484,26 @@ def estimator_bounds(
     )
 
 
-def _profile_fn(pattern: Pattern, order: int = 0):
-    return _lambdify_u(_derivatives(pattern.numeric_expr(), order)[order])
+def estimator_function(pattern: Pattern, kernel: Kernel, camera: Camera,
+                       include_asymmetric: bool = True) -> StateFunction:
+    """Numeric M(x, xdot) of Theorem 1 for this kernel (weighted, with the asymmetric term).
 
+    Parameters
+    ----------
+    pattern : Pattern
+        The profile f(u), every parameter with a value.
+    kernel : Kernel
+        The pixel kernel (its weights and first moment enter).
+    camera : Camera
+        Focal length, distance and contrast threshold.
+    include_asymmetric : bool
+        Add the rate of a kernel whose first moment sum(w u) is not zero.
 
-def ideal_net_count(pattern: Pattern, kernel: Kernel, camera: Camera, x_start, x_end) -> np.ndarray:
-    """Exact ideal net count over windows: (1/C) sum_K w [f(u + mu_end) - f(u + mu_start)].
-
-    ``x_start`` and ``x_end`` are the positions [m] at the start and end of each
-    window (arrays of equal shape).
+    Returns
+    -------
+    callable
+        ``M(x, xdot)`` [counts/s] on scalars or arrays.
     """
-    f = _profile_fn(pattern)
-    g = camera.fx / camera.Z
-    u = kernel.column_u()
-    w = kernel.column_weights()
-    mu0 = -g * np.asarray(x_start, dtype=float)[..., None]
-    mu1 = -g * np.asarray(x_end, dtype=float)[..., None]
-    return ((f(u + mu1) - f(u + mu0)) * w).sum(axis=-1) / camera.C
-
-
-def first_order_rate(pattern: Pattern, kernel: Kernel, camera: Camera, x, xdot) -> np.ndarray:
-    """Exact first-order rate (mu_dot / C) sum_K w f'(u + mu): the limit of N/dt as dt -> 0."""
-    f1 = _profile_fn(pattern, 1)
-    g = camera.fx / camera.Z
-    u = kernel.column_u()
-    w = kernel.column_weights()
-    mu = -g * np.asarray(x, dtype=float)[..., None]
-    mudot = -g * np.asarray(xdot, dtype=float)
-    return mudot * (f1(u + mu) * w).sum(axis=-1) / camera.C
-
-
-def estimator_function(pattern: Pattern, kernel: Kernel, camera: Camera, include_asymmetric: bool = True):
-    """Numeric M(x, xdot) of Theorem 1 for this kernel (weighted, with the asymmetric term)."""
     deriv = derive_estimator(pattern)
     expr = deriv.weighted_M if include_asymmetric else deriv.M
     subs = _numeric_subs(camera, kernel)
@@ -480,7 +513,12 @@ def estimator_function(pattern: Pattern, kernel: Kernel, camera: Camera, include
     if not include_asymmetric:
         e = e * kernel.total_weight / (kernel.nu * kernel.nv)
     fn = sp.lambdify((X, XDOT), e, "numpy")
-    return lambda x, xdot: np.asarray(fn(np.asarray(x, float), np.asarray(xdot, float)) + 0.0 * np.asarray(x, float), dtype=float)
+
+    def M(x: Any, xdot: Any) -> np.ndarray:
+        xa = np.asarray(x, float)
+        return np.asarray(fn(xa, np.asarray(xdot, float)) + 0.0 * xa, dtype=float)
+
+    return M
 
 
 def theoretical_alphas(setup: Setup) -> tuple[float, float]:

@@ -103,17 +103,35 @@ class Kernel:
         return abs(self.first_moment) <= 1e-9 * max(1.0, self.total_abs_weight)
 
     def weight_array(self) -> np.ndarray:
-        """Weights as an (nv, nu) array."""
+        """Weights as an (nv, nu) array.
+
+        Returns
+        -------
+        numpy.ndarray
+            The weights (all ones for an unweighted kernel).
+        """
         if self.weights is None:
             return np.ones((self.nv, self.nu))
         return np.asarray(self.weights, dtype=float)
 
     def column_u(self) -> np.ndarray:
-        """The u coordinate of each kernel column [px]."""
+        """The u coordinate of each kernel column [px].
+
+        Returns
+        -------
+        numpy.ndarray
+            ``offset_u + i - (nu - 1) / 2`` for i = 0 .. nu - 1.
+        """
         return self.offset_u + np.arange(self.nu) - (self.nu - 1) / 2.0
 
     def column_weights(self) -> np.ndarray:
-        """Sum of weights of each column (f depends on u only)."""
+        """Sum of weights of each column (f depends on u only).
+
+        Returns
+        -------
+        numpy.ndarray
+            nu column sums.
+        """
         return self.weight_array().sum(axis=0)
 
     @property
@@ -133,6 +151,16 @@ class Kernel:
 
     def pixel_box(self, camera: Camera) -> tuple[int, int, int, int]:
         """Sensor pixel box (x0, y0, width, height) with the principal point at the centre.
+
+        Parameters
+        ----------
+        camera : Camera
+            The sensor the kernel sits on.
+
+        Returns
+        -------
+        tuple of int
+            (x0, y0, width, height) [px].
 
         Raises
         ------
@@ -176,12 +204,34 @@ class Plant:
         check_finite("Plant.p3_fwd", self.p3_fwd)
         check_finite("Plant.p3_bwd", self.p3_bwd)
 
-    def switch(self, v):
-        """Forward weight s(v) = (1 + tanh(beta v)) / 2."""
+    def switch(self, v: Any) -> np.ndarray:
+        """Forward weight s(v) = (1 + tanh(beta v)) / 2.
+
+        Parameters
+        ----------
+        v : float or array_like
+            Velocity [m/s].
+
+        Returns
+        -------
+        numpy.ndarray
+            s in [0, 1]: 1 forward, 0 backward.
+        """
         return 0.5 * (1.0 + np.tanh(self.beta * np.asarray(v, dtype=float)))
 
-    def params_at(self, v) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Blended (p1, p2, p3) at velocity v [m/s]."""
+    def params_at(self, v: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Blended (p1, p2, p3) at velocity v [m/s].
+
+        Parameters
+        ----------
+        v : float or array_like
+            Velocity [m/s].
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            p_i = s p_i_fwd + (1 - s) p_i_bwd for i = 1, 2, 3.
+        """
         s = self.switch(v)
         return (
             s * self.p1_fwd + (1 - s) * self.p1_bwd,
@@ -267,7 +317,18 @@ class IssEnvelope:
                 raise ConfigError(f"IssEnvelope.{name} must be >= 0, got {v}")
 
     def disturbance_bound(self, K: float) -> float:
-        """Bound on the acceleration disturbance K (h eps_l + v eps_q + eps_q eps_l)."""
+        """Bound on the acceleration disturbance K (h eps_l + v eps_q + eps_q eps_l) (Corollary 2).
+
+        Parameters
+        ----------
+        K : float
+            Gain of law (8).
+
+        Returns
+        -------
+        float
+            d_max [m/s^2].
+        """
         return K * (self.h_max * self.eps_l + self.v_max * self.eps_q + self.eps_q * self.eps_l)
 
 
@@ -305,19 +366,32 @@ def _default_linear_pattern() -> Pattern:
 
 @dataclass(frozen=True)
 class Setup:
-    """The whole experimental setup; :func:`paper_setup` gives the paper's."""
+    """The whole experimental setup; :func:`paper_setup` gives the paper's.
+
+    Raises
+    ------
+    KernelError
+        If a kernel does not fit on the sensor.
+    """
 
     camera: Camera = field(default_factory=Camera)
+    """The event camera."""
     kernel_q: Kernel = field(default_factory=_default_quadratic_kernel)
     """Kernel K1 over the quadratic pattern (top of the monitor)."""
     kernel_l: Kernel = field(default_factory=_default_linear_kernel)
     """Kernel K2 over the linear pattern (bottom of the monitor)."""
     pattern_q: Pattern = field(default_factory=Pattern)
+    """Quadratic pattern f(u) = -u^2 / (2 sigma^2) seen by K1 (its estimate isolates x xdot)."""
     pattern_l: Pattern = field(default_factory=_default_linear_pattern)
+    """Linear pattern f(u) = k u seen by K2 (its estimate isolates xdot)."""
     plant: Plant = field(default_factory=Plant)
+    """The car's identified longitudinal model."""
     orbit: Orbit = field(default_factory=Orbit)
+    """The target limit cycle x* = a sin(omega t)."""
     control: Control = field(default_factory=Control)
+    """Gain, window and switching of law (8)."""
     iss: IssEnvelope = field(default_factory=IssEnvelope)
+    """The estimation-error envelope of Corollary 2."""
 
     def __post_init__(self) -> None:
         self.kernel_q.pixel_box(self.camera)
@@ -325,7 +399,7 @@ class Setup:
 
     @property
     def delta(self) -> float:
-        """delta = K a^2 of the linearisation."""
+        """delta = K a^2 of the linearisation (Corollary 1)."""
         return self.control.K * self.orbit.a**2
 
     def replace(self, **sections: Any) -> Setup:

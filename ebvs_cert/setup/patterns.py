@@ -43,7 +43,25 @@ class Pattern:
 
     ``expr`` is a sympy expression (or string) in ``u`` [px] and in the named
     parameters of ``params``; parameters without a value stay symbolic in the
-    symbolic derivations.
+    symbolic derivations (Theorem 1). Every parameter is a *positive* sympy
+    symbol, so a value must be > 0: write a sign into the expression instead.
+
+    Parameters
+    ----------
+    expr : sympy.Expr or str
+        The log-intensity profile f(u).
+    params : mapping of str to float or None
+        Parameter values (> 0), None for a symbolic parameter; stored as sorted pairs.
+    u_range : tuple of float
+        Image columns [px] over which the monitor shows the profile.
+
+    Raises
+    ------
+    ProfileError
+        If the expression cannot be parsed, depends on anything but u and the parameters,
+        does not depend on u, or a parameter value is zero or negative.
+    ConfigError
+        If a parameter value is not a finite number.
     """
 
     expr: Any = "-u**2/(2*sigma**2)"
@@ -60,6 +78,12 @@ class Pattern:
                 raise ProfileError(f"parameter name {k!r} is not an identifier")
             if v is not None:
                 check_finite(f"Pattern.params[{k!r}]", v)
+                if v <= 0:
+                    raise ProfileError(
+                        f"Pattern.params[{k!r}] = {v!r}: the parameter {k!r} is a positive symbol "
+                        f"(the derivations assume {k} > 0); give a positive value and put the sign "
+                        f"in the expression (e.g. '-{k}*u' with {k} = {abs(v) or 1.0!r})"
+                    )
         object.__setattr__(self, "params", tuple(sorted(params.items())))
         e = _parse_profile(self.expr, set(params))
         extra = {s.name for s in e.free_symbols} - {"u"} - set(params)
@@ -84,15 +108,27 @@ class Pattern:
 
     @property
     def param_dict(self) -> dict[str, float | None]:
+        """The parameters as a dict ``{name: value or None}``."""
         return dict(self.params)
 
     def symbols(self) -> dict[str, sp.Symbol]:
-        """The parameter symbols used in ``expr``."""
+        """The parameter symbols used in ``expr``.
+
+        Returns
+        -------
+        dict of str to sympy.Symbol
+            ``{name: positive symbol}`` for each parameter that appears in ``expr``.
+        """
         names = {name for name, _ in self.params}
         return {s.name: s for s in self.expr.free_symbols if s.name in names}
 
     def numeric_expr(self) -> sp.Expr:
         """``expr`` with every parameter that has a value substituted.
+
+        Returns
+        -------
+        sympy.Expr
+            f(u) with numbers in place of the parameters.
 
         Raises
         ------

@@ -18,8 +18,6 @@ from .parameters import Setup
 
 __all__ = ["PAPER_ASSUMPTIONS", "paper_setup"]
 
-
-
 #: Fields of the preset that the paper does not print, and what was assumed.
 PAPER_ASSUMPTIONS: dict[str, str] = {
     "camera.fx": "1646 px: 8 mm lens on 4.86 um EVK4 pixels",
@@ -46,5 +44,10 @@ def paper_setup() -> Setup:
     """The paper's setup (Sec. V): plant, orbit a = 0.18 m, period 1.5 s, K = 1.5.
 
     See :data:`PAPER_ASSUMPTIONS` for the values the paper does not print.
+
+    Returns
+    -------
+    Setup
+        The preset every command runs on by default.
     """
     return Setup()

@@ -1,0 +1,189 @@
+"""Periodic Lyapunov certificates: soundness against Floquet, the paper's setup, bad solver output."""
+
+import math
+
+import cvxpy as cp
+import numpy as np
+import pytest
+import sympy as sp
+
+from ebvs_cert.certify.corollaries import corollary1_for_setup
+from ebvs_cert.certify.ltv import PeriodicSystem, floquet, kappa_star
+from ebvs_cert.certify.lyapunov import (
+    PeriodicLyapunovProblem,
+    certify_rate,
+    max_certified_rate,
+    verify_lyapunov,
+)
+from ebvs_cert.certify.orbit import orbit_system
+from ebvs_cert.certify.trigsdp import TrigPoly
+from ebvs_cert.exceptions import CertificationError
+
+t = sp.Symbol("t", real=True)
+
+
+@pytest.fixture(scope="module")
+def paper_sys(paper):
+    return orbit_system(paper)
+
+
+def test_paper_rate_is_099_of_floquet(paper_sys):
+    rs = max_certified_rate(paper_sys, degree=4)
+    assert rs.floquet.rate == pytest.approx(0.1799, abs=1e-4)
+    assert rs.certified and rs.rate >= 0.99 * rs.floquet.rate
+    assert rs.rate < rs.floquet.rate
+    assert rs.best.margin_grid > 0 and rs.best.margin_gram > 0
+
+
+def test_constant_P_cannot_certify_positive_rate(paper_sys):
+    """Degree 0 (constant P) fails at any positive rate: A(t) e1 = 0 where cos(wt) = 0."""
+    cert = certify_rate(paper_sys, 0.01, degree=0)
+    assert not cert.certified
+
+
+@pytest.mark.parametrize("alpha", [0.05, 0.116941, 0.15])
+def test_kappa_between_exact_and_paper(paper, paper_sys, alpha):
+    cert = certify_rate(paper_sys, alpha, degree=4)
+    assert cert.certified
+    ks = kappa_star(paper_sys, alpha)
+    assert cert.kappa >= ks * (1 - 1e-6)
+    if alpha == 0.116941:
+        assert cert.kappa < 0.6 * corollary1_for_setup(paper).kappa  # clearly below 2.64
+
+
+def test_certificate_decays_along_solutions(paper_sys):
+    """Independent route: V(t) = x^T P(t) x along simulated solutions decays at 2 alpha."""
+    import scipy.integrate
+
+    cert = certify_rate(paper_sys, 0.15, degree=4)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        x0 = rng.normal(size=2)
+        ts = np.linspace(0, 6, 601)
+        sol = scipy.integrate.solve_ivp(lambda tt, x: paper_sys.A(tt) @ x, (0, 6), x0, t_eval=ts,
+                                        rtol=1e-11, atol=1e-13)
+        P = cert.P_of_t(ts)
+        V = np.einsum("ti,tij,tj->t", sol.y.T, P, sol.y.T)
+        assert np.all(V * np.exp(2 * 0.15 * ts) <= V[0] * (1 + 1e-7))
+
+
+def test_markus_yamabe_never_certified():
+    c, s = sp.cos(t), sp.sin(t)
+    A = sp.Matrix([[-1 + 1.5 * c**2, 1 - 1.5 * s * c], [-1 - 1.5 * s * c, -1 + 1.5 * s**2]])
+    sys = PeriodicSystem.from_sympy(A, sp.pi)
+    assert not max_certified_rate(sys).certified
+    for deg in (0, 2, 4):
+        assert not certify_rate(sys, 0.0, degree=deg).certified
+
+
+def test_callable_system_refused_for_sdp():
+    sys = PeriodicSystem(lambda tt: np.array([[-1.0, np.sign(np.cos(tt))], [0, -1]]), 2 * math.pi,
+                         breakpoints=[math.pi / 2, 3 * math.pi / 2])
+    with pytest.raises(CertificationError, match="trigonometric polynomial"):
+        certify_rate(sys, 0.1)
+
+
+def test_inaccurate_solver_is_not_a_certificate(paper_sys, monkeypatch):
+    prob = PeriodicLyapunovProblem(paper_sys, 2)
+
+    def fake_solve(*args, **kwargs):
+        prob.problem._status = cp.OPTIMAL_INACCURATE
+        return 0.0
+
+    monkeypatch.setattr(prob.problem, "solve", fake_solve)
+    cert = prob.solve(0.1)
+    assert not cert.certified and "inaccurate" in cert.status
+
+
+def test_verification_rejects_perturbed_P(paper_sys):
+    cert = certify_rate(paper_sys, 0.17, degree=4)
+    assert cert.certified
+    P = TrigPoly.from_trig_matrix(cert.P_theta)
+    # perturb only the first harmonic: no longer a Lyapunov matrix at this rate
+    bad = TrigPoly({k: (v * (1.5 if k in (1, 2) else 1.0)) for k, v in P.coeffs.items()}, P.shape)
+    res = verify_lyapunov(paper_sys, bad, 0.17, degree=4)
+    assert not res.certified and "margin" in res.status
+    # and the unperturbed P, given without Gram matrices, passes on the Lipschitz route
+    assert verify_lyapunov(paper_sys, P, 0.169, degree=4, n_grid=1 << 16).margin_grid > 0
+
+
+#: The soundness sweep: 500 random systems in chunks that pytest-xdist spreads over workers.
+SOUNDNESS_SYSTEMS = 500
+SOUNDNESS_CHUNKS = 10
+SOUNDNESS_SEED = 2026
+CHUNK = SOUNDNESS_SYSTEMS // SOUNDNESS_CHUNKS
+#: A chunk must certify at least this share of its stable systems below alpha_star (so the
+#: 500 together do too): the engine is not vacuous.
+MIN_CERTIFIED_SHARE = 0.8
+
+
+@pytest.fixture(scope="session")
+def sweep(random_trig_system):
+    """The seeded sequence of the 500 systems, with their Floquet analyses and the rate drawn above
+    alpha_star for the stable ones, drawn exactly as the single 500-system loop drew them (once per
+    worker process)."""
+    rng = np.random.default_rng(SOUNDNESS_SEED)
+    out = []
+    for k in range(SOUNDNESS_SYSTEMS):
+        sys = random_trig_system(rng, 2 + k % 3)
+        fl = floquet(sys)
+        above = fl.rate * (1.0 + rng.uniform(0.001, 0.2)) + 1e-6 if fl.stable else None
+        out.append((sys, fl, above))
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("chunk", range(SOUNDNESS_CHUNKS))
+def test_soundness_500_random_systems(sweep, chunk):
+    """No system with rho(M) >= 1 is certified; no certified rate reaches alpha_star.
+
+    Chunk ``chunk`` checks systems chunk*50 .. chunk*50 + 49 of the one seeded sequence.
+    """
+    counts = {"stable": 0, "unstable": 0, "certified_below": 0}
+    for k in range(chunk * CHUNK, (chunk + 1) * CHUNK):
+        sys, fl, above = sweep[k]
+        prob = PeriodicLyapunovProblem(sys, degree=2)
+        if fl.stable:
+            counts["stable"] += 1
+            c = prob.solve(above)
+            assert not c.certified, (k, fl.rate, above, c.status)
+            below = prob.solve(0.5 * fl.rate)
+            if below.certified:
+                counts["certified_below"] += 1
+                assert below.rate < fl.rate
+                assert math.exp(-below.rate * sys.period) > fl.spectral_radius
+        else:
+            counts["unstable"] += 1
+            for alpha in (0.0, fl.rate * 0.5):
+                c = prob.solve(alpha)
+                assert not c.certified, (k, fl.spectral_radius, alpha, c.status)
+    print(chunk, counts)
+    assert counts["certified_below"] >= MIN_CERTIFIED_SHARE * counts["stable"]  # the engine is not vacuous
+
+
+@pytest.mark.slow
+def test_soundness_sweep_mixes_stable_and_unstable(sweep):
+    """The 500 systems hold at least 100 stable and 100 unstable ones."""
+    stable = sum(fl.stable for _, fl, _ in sweep)
+    assert stable >= 100 and SOUNDNESS_SYSTEMS - stable >= 100
+
+
+#: 2 pi t / T against 2 omega t: equal up to the rounding of T = pi / omega
+THETA_RTOL = 1e-12
+
+
+def test_P_in_seconds_and_round_trip(paper, paper_sys):
+    """cert.P(t) takes seconds: theta = 2 pi t / T = 2 omega t; results round-trip through JSON."""
+    import json
+
+    from ebvs_cert.certify.lyapunov import LyapunovCertificate, RateSearch
+
+    rs = max_certified_rate(paper_sys, degree=2, refine=0)
+    cert = rs.best
+    ts = np.linspace(0.0, 3.0, 11)
+    assert np.allclose(cert.P(ts), cert.P_theta(2 * paper.orbit.omega * ts), rtol=THETA_RTOL, atol=0)
+    assert np.array_equal(cert.P_of_t(ts), cert.P(ts))
+    assert np.array_equal(rs.P(ts), cert.P(ts))
+    assert LyapunovCertificate.from_dict(json.loads(json.dumps(cert.to_dict()))) == cert
+    back = RateSearch.from_dict(json.loads(json.dumps(rs.to_dict())))
+    assert back == rs and back.status == rs.status
