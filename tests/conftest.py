@@ -28,3 +28,15 @@ def _random_trig_system(rng, n):
 @pytest.fixture(scope="session")
 def random_trig_system():
     return _random_trig_system
+
+
+#: Length of the recorded closed-loop run [s].
+RECORDING_SECONDS = 6.0
+
+
+@pytest.fixture(scope="session")
+def recording(paper):
+    """6 s of the paper's loop with events in it, every event kept (runtime and CLI tests)."""
+    from ebvs_cert.sim.closed_loop import SimConfig, simulate
+
+    return simulate(paper, SimConfig(duration=RECORDING_SECONDS, store_events=True))

@@ -3,13 +3,14 @@
 :func:`camera_process` runs the plant and the DVS model in real time, streams each
 window's events as EVT 3.0 words in UDP datagrams (as a camera would stream them) and
 applies the latest duty command received on its own UDP port (the packet of
-:mod:`ebvs_cert.actuators`) to the plant. The runtime, in another process, closes the
+:mod:`ebvs_cert.runtime.actuators`) to the plant. The runtime, in another process, closes the
 loop: ``ebvs-cert run --source udp://127.0.0.1:PORT --actuator udp://127.0.0.1:PORT``.
 :func:`sim_in_the_loop` starts the camera process and runs the runtime here.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing as mp
 import socket
 import time
@@ -17,24 +18,57 @@ from typing import Any
 
 import numpy as np
 
+from ..events import encode_evt3
 from ..setup import Setup, paper_setup
-from .actuators import PACKET, unpack_command
+from ..sim.closed_loop import orbit_metrics, rk4_window
+from ..sim.dvs import DvsCamera, DvsParams
+from ..sim.study import calibrate_alphas
+from .actuators import PACKET, UdpActuator, unpack_command
+from .loop import RuntimeConfig, run
+from .sources import UdpEvt3Source
 
 __all__ = ["camera_process", "sim_in_the_loop"]
 
+#: Largest datagram the camera process sends [bytes].
 MAX_DATAGRAM = 60000
+#: RK4 sub-steps (and event-interpolation intervals) per window of the camera process.
+SUBSTEPS = 20
+#: Orbit metrics over the last this many seconds of a run [s].
+METRICS_TAIL = 8.0
 
 
 def camera_process(setup: Setup, events_addr: tuple[str, int], command_port: int, duration: float,
-                   result_queue=None, start_delay: float = 0.2, silence_after: float | None = None) -> dict:
+                   result_queue: Any = None, start_delay: float = 0.2,
+                   silence_after: float | None = None) -> dict[str, Any]:
     """Plant + event camera in real time; returns (and queues) the trajectory and command stats.
 
-    ``silence_after``: stop sending events after this many seconds (tests of the watchdog).
-    """
-    from ..events.io import encode_evt3
-    from ..sim.closed_loop import _rk4_window
-    from ..sim.dvs import DvsCamera, DvsParams
+    Each window: wait briefly for the command computed from the previous window, hold it
+    while the plant is integrated (RK4), turn the motion into events and send them as EVT 3.0
+    words, ending with the time words of the window's end (as a camera streams them).
 
+    Parameters
+    ----------
+    setup : Setup
+        Plant, camera, kernels and window.
+    events_addr : tuple of (str, int)
+        Where the event datagrams go (the runtime's source).
+    command_port : int
+        Loopback UDP port the commands arrive on.
+    duration : float
+        Simulated (and wall-clock) time [s].
+    result_queue : multiprocessing.Queue, optional
+        Also put the result here (the process's way back).
+    start_delay : float
+        Wait [s] before the first window (the runtime's start-up).
+    silence_after : float, optional
+        Stop sending events after this many seconds (tests of the watchdog).
+
+    Returns
+    -------
+    dict
+        ``t``, ``x``, ``v``, ``u`` per window, ``commands_received``, ``error`` (None, or why
+        the camera stopped: the robot left the pattern) and ``late_seconds``.
+    """
     dt = setup.control.dt
     n = int(round(duration / dt))
     pl = setup.plant
@@ -52,7 +86,7 @@ def camera_process(setup: Setup, events_addr: tuple[str, int], command_port: int
     X = np.empty(n)
     V = np.empty(n)
     U = np.empty(n)
-    bt, bx, bv = np.empty(21), np.empty(21), np.empty(21)
+    bt, bx, bv = np.empty(SUBSTEPS + 1), np.empty(SUBSTEPS + 1), np.empty(SUBSTEPS + 1)
     error = None
     time.sleep(start_delay)
     wall0 = time.perf_counter()
@@ -74,7 +108,7 @@ def camera_process(setup: Setup, events_addr: tuple[str, int], command_port: int
                 received += 1
                 got = got or seq >= k - 1
         X[k], V[k], U[k] = x, v, u
-        x, v = _rk4_window(x, v, float(u), k * dt, dt, 20, pf, pb, pl.beta, bt, bx, bv)
+        x, v = rk4_window(x, v, float(u), k * dt, dt, SUBSTEPS, pf, pb, pl.beta, bt, bx, bv)
         try:
             cam.advance(bt, bx)
         except Exception as exc:  # the robot left the pattern: the camera sees nothing more
@@ -82,7 +116,7 @@ def camera_process(setup: Setup, events_addr: tuple[str, int], command_port: int
             n = k + 1
             X, V, U = X[:n], V[:n], U[:n]
             break
-        ev = np.concatenate([s._chunks.pop() for s in cam.sensors])
+        ev = cam.pop_events()
         if silence_after is None or k * dt < silence_after:
             ev = ev[np.argsort(ev["t"], kind="stable")]
             t_end = int(round((k + 1) * dt * 1e6))  # time words at the window's end, as a camera sends
@@ -111,16 +145,33 @@ def _free_udp_port() -> int:
 
 
 def sim_in_the_loop(setup: Setup | None = None, duration: float = 20.0, log_path: str | None = None,
-                    silence_after: float | None = None, cfg=None) -> dict[str, Any]:
-    """Camera process + runtime here over loopback UDP; returns orbit metrics and latency."""
-    import dataclasses
+                    silence_after: float | None = None, cfg: RuntimeConfig | None = None) -> dict[str, Any]:
+    """Camera process + runtime here over loopback UDP; returns orbit metrics and latency.
 
-    from ..sim.closed_loop import orbit_metrics
-    from ..sim.study import calibrate_alphas
-    from .actuators import UdpActuator
-    from .loop import RuntimeConfig, run
-    from .sources import UdpEvt3Source
+    Without calibrated constants in the setup, they are identified first by
+    :func:`ebvs_cert.sim.study.calibrate_alphas` (the paper's procedure).
 
+    Parameters
+    ----------
+    setup : Setup, optional
+        The loop; the paper's setup by default.
+    duration : float
+        Real time the camera process runs [s].
+    log_path : str, optional
+        The runtime's per-window CSV log.
+    silence_after : float, optional
+        The camera stops sending after this many seconds (the watchdog must stop the car).
+    cfg : RuntimeConfig, optional
+        The runtime's options.
+
+    Returns
+    -------
+    dict
+        :func:`~ebvs_cert.sim.closed_loop.orbit_metrics` of the last 8 s of the camera's
+        trajectory, the :class:`~ebvs_cert.runtime.loop.RunSummary` fields, and
+        ``commands_received``, ``camera_late_seconds``, ``duration``, ``camera_error``,
+        ``max_abs_x``.
+    """
     setup = setup or paper_setup()
     if setup.control.alpha_q is None or setup.control.alpha_l is None:
         aq, al = calibrate_alphas(setup)
@@ -141,7 +192,8 @@ def sim_in_the_loop(setup: Setup | None = None, duration: float = 20.0, log_path
         proc.join(timeout=10)
         if proc.is_alive():
             proc.terminate()
-    m = orbit_metrics(traj["t"], traj["x"], traj["v"], setup.orbit.a, setup.orbit.omega, tail=8.0)
+    m = orbit_metrics(traj["t"], traj["x"], traj["v"], setup.orbit.a, setup.orbit.omega,
+                      tail=METRICS_TAIL)
     return {**m, **summary.to_dict(), "commands_received": traj["commands_received"],
             "camera_late_seconds": traj["late_seconds"], "duration": duration, "camera_error": traj["error"],
             "max_abs_x": float(np.abs(traj["x"]).max())}

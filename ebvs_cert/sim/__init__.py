@@ -1,8 +1,22 @@
-"""Simulation: the DVS camera model, the closed loop with events in it, the estimator study."""
+"""Simulation: the DVS camera model, the closed loop with events in it, the estimator study.
 
-from .closed_loop import SimConfig, SimulationResult, orbit_metrics, plot_simulation, simulate
-from .dvs import DvsCamera, DvsParams
-from .study import calibrate_alphas, estimator_study
+Modules: :mod:`.dvs` (the event camera looking at the monitor), :mod:`.closed_loop` (plant,
+camera, counts, filter and generated controller per window), :mod:`.study` (open-loop
+estimator study, the paper's Table 1, and the calibration of alpha_q, alpha_l).
+"""
 
-__all__ = ["SimConfig", "SimulationResult", "orbit_metrics", "plot_simulation", "simulate", "DvsCamera",
-           "DvsParams", "calibrate_alphas", "estimator_study"]
+from .closed_loop import SimConfig, SimulationResult, orbit_metrics, plot_simulation, rk4_window, simulate
+from .dvs import DvsCamera, DvsParams, KernelSensor
+from .study import (
+    Motion,
+    StudyResult,
+    calibrate_alphas,
+    calibrate_from_recording,
+    estimator_study,
+    random_oscillation,
+    table1_grid,
+)
+
+__all__ = ["SimConfig", "SimulationResult", "orbit_metrics", "plot_simulation", "rk4_window", "simulate",
+           "DvsCamera", "DvsParams", "KernelSensor", "Motion", "StudyResult", "calibrate_alphas",
+           "calibrate_from_recording", "estimator_study", "random_oscillation", "table1_grid"]

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -25,13 +26,20 @@ import numba
 import numpy as np
 
 from ..codegen import load
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, SimulationError
 from ..model.estimator import resolve_alphas
 from ..setup import Setup, paper_setup
 from .dvs import DvsCamera, DvsParams
 from .study import calibrate_alphas
 
-__all__ = ["SimConfig", "SimulationResult", "simulate", "orbit_metrics"]
+__all__ = ["SimConfig", "SimulationResult", "simulate", "orbit_metrics", "rk4_window", "plot_simulation",
+           "MIN_WINDOWS"]
+
+#: Fewest windows a run may have: the first window only applies the initial command, and
+#: :func:`orbit_metrics` (and the real-time factor) need at least two samples.
+MIN_WINDOWS = 2
+#: A diverged loop: |x| beyond this [m] stops the run.
+DIVERGED_X = 10.0
 
 
 @dataclass(frozen=True)
@@ -67,6 +75,7 @@ class SimConfig:
     store_events: bool = False
     """Keep every event (needed for --events-out)."""
     progress: bool = False
+    """Show a progress bar over the windows."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.duration) and self.duration > 0):
@@ -78,8 +87,38 @@ class SimConfig:
 
 
 @numba.njit(cache=True)
-def _rk4_window(x, v, u, t0, dt, nsub, pf, pb, beta, out_t, out_x, out_v):
-    """Integrate xddot = -p1 v + p2 u - p3 (smooth forward/backward switch) over one window."""
+def rk4_window(x: float, v: float, u: float, t0: float, dt: float, nsub: int, pf: np.ndarray, pb: np.ndarray,
+               beta: float, out_t: np.ndarray, out_x: np.ndarray, out_v: np.ndarray) -> tuple[float, float]:
+    """Integrate the plant over one window with the command held (compiled by numba).
+
+    xddot = -p1 v + p2 u - p3, the coefficients blended between the forward and backward
+    sets by sw = (1 + tanh(beta v)) / 2 (the plant of :class:`~ebvs_cert.model.plant.PlantModel`),
+    by ``nsub`` RK4 steps.
+
+    Parameters
+    ----------
+    x, v : float
+        Position [m] and velocity [m/s] at the window's start.
+    u : float
+        Duty command, held over the window.
+    t0 : float
+        The window's start [s].
+    dt : float
+        Window length [s].
+    nsub : int
+        RK4 steps in the window.
+    pf, pb : numpy.ndarray
+        (p1, p2, p3) forward and backward.
+    beta : float
+        Sharpness of the forward/backward switch [s/m].
+    out_t, out_x, out_v : numpy.ndarray
+        ``nsub + 1`` samples of time, position and velocity, filled in (the start included).
+
+    Returns
+    -------
+    tuple of float
+        Position and velocity at the window's end.
+    """
     h = dt / nsub
     out_t[0], out_x[0], out_v[0] = t0, x, v
     for k in range(nsub):
@@ -101,15 +140,52 @@ def _rk4_window(x, v, u, t0, dt, nsub, pf, pb, beta, out_t, out_x, out_v):
 
 def orbit_metrics(t: np.ndarray, x_rel: np.ndarray, v: np.ndarray, a: float, omega: float,
                   tail: float = 10.0) -> dict[str, float]:
-    """The orbit over the last ``tail`` s.
+    """The orbit over the last ``tail`` s, against the target orbit x* = a sin(omega t).
 
-    ``amplitude``: the mean over the complete cycles (between upward zero crossings) of half
-    their peak-to-peak, the limit cycle's own amplitude; ``center``: the mean of the cycles'
-    mid-points (the orbit's offset); ``extent``: half the peak-to-peak of the whole tail (both
-    together: a slowly wandering centre widens it). ``period``: mean time between upward zero
-    crossings. ``orbit_error_rms``: RMS distance to a sin(omega t), centre offset included.
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times [s], increasing (at least two).
+    x_rel : numpy.ndarray
+        Position relative to the target [m].
+    v : numpy.ndarray
+        Velocity [m/s].
+    a : float
+        The target orbit's amplitude [m].
+    omega : float
+        The target orbit's angular frequency [rad/s].
+    tail : float
+        Length of the evaluated end of the run [s].
+
+    Returns
+    -------
+    dict of str to float
+        ``amplitude``: the mean over the complete cycles (between upward zero crossings) of
+        half their peak-to-peak, the limit cycle's own amplitude; ``center``: the mean of the
+        cycles' mid-points (the orbit's offset); ``extent``: half the peak-to-peak of the whole
+        tail (both together: a slowly wandering centre widens it); ``period``: mean time
+        between upward zero crossings; ``cycles``; ``orbit_error_rms``: RMS distance to
+        a sin(omega t), centre offset included; ``state_error_rms``: the same in (x, xdot).
+        Quantities without a complete cycle are NaN.
+
+    Raises
+    ------
+    SimulationError
+        With fewer than two samples in the tail.
+
+    Examples
+    --------
+    >>> t = np.linspace(0, 6, 6001)
+    >>> m = orbit_metrics(t, 0.15 * np.sin(2 * t), 0.3 * np.cos(2 * t), 0.15, 2.0)
+    >>> round(m["amplitude"], 3), round(m["period"], 3), m["orbit_error_rms"] < 1e-12
+    (0.15, 3.142, True)
     """
+    if len(t) < MIN_WINDOWS:
+        raise SimulationError(f"orbit_metrics needs at least {MIN_WINDOWS} samples, got {len(t)}: "
+                              "run the simulation longer")
     sel = t >= t[-1] - tail
+    if int(sel.sum()) < MIN_WINDOWS:
+        raise SimulationError(f"the last {tail} s hold fewer than {MIN_WINDOWS} samples: lengthen the tail")
     tt, xx, vv = t[sel], x_rel[sel], v[sel]
     c = xx - xx.mean()
     up = np.nonzero((c[:-1] < 0) & (c[1:] >= 0))[0]
@@ -134,25 +210,48 @@ class SimulationResult:
     """One closed-loop run; arrays are per window (at the window's start)."""
 
     t: np.ndarray
+    """Window start times [s]."""
     x: np.ndarray
+    """Robot position [m]."""
     v: np.ndarray
+    """Robot velocity [m/s]."""
     u: np.ndarray
+    """Command applied over the window (saturated)."""
     xv_hat: np.ndarray
+    """Estimate of (x - target) xdot the command was computed from [m^2/s]."""
     v_hat: np.ndarray
+    """Estimate of xdot the command was computed from [m/s]."""
     counts: np.ndarray
+    """(windows, 2) net counts of K1 and K2 over the window (zeros in the ideal mode)."""
     target: np.ndarray
+    """The orbit's centre [m]."""
     metrics: dict[str, float]
+    """:func:`orbit_metrics` of the run."""
     events_total: int
+    """Events the camera produced."""
     wall_seconds: float
+    """Wall-clock time of the loop [s]."""
     ideal: bool
+    """Exact feedback instead of events."""
     events: np.ndarray | None = None
+    """Every event (with ``SimConfig.store_events``), else None."""
     alphas: tuple[float, float] = (math.nan, math.nan)
+    """The count constants used (alpha_q, alpha_l); NaN in the ideal mode."""
 
     @property
     def realtime_factor(self) -> float:
+        """Simulated time over wall-clock time."""
         return float(self.t[-1] + (self.t[1] - self.t[0])) / self.wall_seconds
 
     def to_dict(self) -> dict[str, Any]:
+        """The run's summary as plain values (the CLI prints it as JSON).
+
+        Returns
+        -------
+        dict
+            The metrics, ``events_total``, ``realtime_factor``, ``wall_seconds``,
+            ``final_state`` (t, x, v), ``ideal``, ``alpha_q``, ``alpha_l``, ``windows``.
+        """
         return {
             **self.metrics,
             "events_total": int(self.events_total),
@@ -166,27 +265,60 @@ class SimulationResult:
         }
 
 
-def simulate(setup: Setup | None = None, cfg: SimConfig | None = None, law=None) -> SimulationResult:
-    """Run the closed loop; ``law`` defaults to the compiled C controller of the setup."""
+def simulate(setup: Setup | None = None, cfg: SimConfig | None = None,
+             law: Callable[[float, float, float], float] | None = None) -> SimulationResult:
+    """Run the closed loop: plant, event camera, counts, median filter, controller.
+
+    Per window the command is computed from the estimates available at its start, xv_hat =
+    alpha_q median(N_q), v_hat = alpha_l median(N_l) (Theorem 1), and held while the
+    plant is integrated (:func:`rk4_window`).
+
+    Parameters
+    ----------
+    setup : Setup, optional
+        Plant, camera, patterns, kernels, orbit, gain and window; the paper's by default.
+    cfg : SimConfig, optional
+        Duration, camera non-idealities, filter, initial state, constants.
+    law : callable, optional
+        (t, xv_hat, v_hat) -> u; the setup's compiled C controller by default.
+
+    Returns
+    -------
+    SimulationResult
+        Per-window trajectory, estimates, commands and counts, with the orbit's metrics.
+
+    Raises
+    ------
+    SimulationError
+        If the duration holds fewer than :data:`MIN_WINDOWS` windows.
+    ConfigError
+        If the loop diverges, the controller returns a non-finite value or the robot leaves
+        the pattern.
+    """
     setup = setup or paper_setup()
     cfg = cfg or SimConfig()
-    law = law or load(setup)
     dt = setup.control.dt
     n = int(round(cfg.duration / dt))
+    if n < MIN_WINDOWS:
+        raise SimulationError(
+            f"duration {cfg.duration:g} s is {n} window(s) of {dt * 1e3:g} ms; a run needs at least "
+            f"{MIN_WINDOWS} windows (duration >= {MIN_WINDOWS * dt:g} s): the first window only applies the "
+            "initial command and orbit_metrics needs two samples"
+        )
+    law = law or load(setup)
     nsub = cfg.substeps
     pl = setup.plant
     pf = np.array([pl.p1_fwd, pl.p2_fwd, pl.p3_fwd])
     pb = np.array([pl.p1_bwd, pl.p2_bwd, pl.p3_bwd])
     u_max = setup.control.u_max
     if cfg.ideal:  # exact feedback: the constants are not used
-        aq = cfg.alpha_q if cfg.alpha_q is not None else setup.control.alpha_q
-        al = cfg.alpha_l if cfg.alpha_l is not None else setup.control.alpha_l
+        aq = al = math.nan
     else:
         fallback = (lambda: calibrate_alphas(setup, cfg.dvs)) if cfg.calibrate else None
         aq, al = resolve_alphas(setup, cfg.alpha_q, cfg.alpha_l, fallback)
     cam = None if cfg.ideal else DvsCamera(setup, cfg.dvs, store_events=cfg.store_events)
 
-    def target(t):
+    def target(t: float) -> float:
         if cfg.target_switch is None:
             return 0.0
         return cfg.target_offset * (1.0 if int(t // cfg.target_switch) % 2 == 0 else -1.0)
@@ -202,7 +334,7 @@ def simulate(setup: Setup | None = None, cfg: SimConfig | None = None, law=None)
     hist_q: list[int] = []
     hist_l: list[int] = []
     xv_hat = v_hat = 0.0
-    it = range(n)
+    it: Any = range(n)
     if cfg.progress:
         from tqdm.auto import tqdm
 
@@ -219,8 +351,8 @@ def simulate(setup: Setup | None = None, cfg: SimConfig | None = None, law=None)
         if not math.isfinite(u):
             raise ConfigError(f"controller returned {u} at t = {t0:.3f} s")
         T_out[k], X[k], V[k], Uc[k], XV[k], VH[k], TG[k] = t0, x, v, u, xv_hat, v_hat, c
-        x, v = _rk4_window(x, v, u, t0, dt, nsub, pf, pb, pl.beta, bt, bx, bv)
-        if not (math.isfinite(x) and math.isfinite(v)) or abs(x) > 10:
+        x, v = rk4_window(x, v, u, t0, dt, nsub, pf, pb, pl.beta, bt, bx, bv)
+        if not (math.isfinite(x) and math.isfinite(v)) or abs(x) > DIVERGED_X:
             raise ConfigError(f"the closed loop diverged at t = {t0:.2f} s (x = {x:.3g} m)")
         if cam is not None:
             nq, nl = cam.advance(bt, bx - np.array([target(s) for s in bt]) if cfg.target_switch else bx)
@@ -244,9 +376,25 @@ def simulate(setup: Setup | None = None, cfg: SimConfig | None = None, law=None)
 
 
 def plot_simulation(res: SimulationResult, path: str | None = None, a: float | None = None,
-                    omega: float | None = None, title: str = ""):
-    """Position against the target orbit, phase portrait, estimates against truth, command."""
+                    omega: float | None = None, title: str = "") -> Any:
+    """Position against the target orbit, phase portrait, estimates against truth, command.
 
+    Parameters
+    ----------
+    res : SimulationResult
+        The run.
+    path : str, optional
+        Save the figure here; None: not saved.
+    a, omega : float, optional
+        The target orbit's amplitude [m] and angular frequency [rad/s]; the paper's by default.
+    title : str
+        Title of the first panel (default: the run's mode).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The 2 x 2 figure.
+    """
     import matplotlib.pyplot as plt
 
     s = paper_setup()

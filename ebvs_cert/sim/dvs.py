@@ -27,18 +27,23 @@ structured array with fields t (us), x, y (sensor pixel), p (+1 / -1).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 import sympy as sp
 
-from ..events.types import EVENT_DTYPE
-from ..exceptions import ConfigError
-from ..setup import Camera, Kernel, Pattern, U
+from ..events import EVENT_DTYPE
+from ..exceptions import ConfigError, SimulationError
+from ..setup import Camera, Kernel, Pattern, Setup, U
 
 __all__ = ["DvsParams", "KernelSensor", "DvsCamera"]
 
+#: Lowest per-pixel threshold after the mismatch draw, relative to C.
+MIN_THRESHOLD = 0.1
+#: Samples of the pattern used to find its brightest value (monitor model).
+F_MAX_SAMPLES = 4001
 
 
 @dataclass(frozen=True)
@@ -70,7 +75,18 @@ class DvsParams:
 
     @classmethod
     def ideal(cls) -> DvsParams:
-        """No mismatch, no refractory period, no noise, no quantisation."""
+        """No mismatch, no refractory period, no noise, no quantisation.
+
+        Returns
+        -------
+        DvsParams
+            The ideal camera, whose counts obey the exact count identity.
+
+        Examples
+        --------
+        >>> DvsParams.ideal().mismatch
+        0.0
+        """
         return cls(mismatch=0.0, refractory=0.0, shot_rate=0.0, leak_rate=0.0)
 
 
@@ -131,15 +147,35 @@ def _window_events(L, times, col_of_pixel, ref, c_on, c_off, t_last, refr, leak,
 
 
 class KernelSensor:
-    """The pixels of one kernel over one pattern: state, thresholds and event generation."""
+    """The pixels of one kernel over one pattern: state, thresholds and event generation.
+
+    Call :meth:`start` once, then :meth:`advance` window by window.
+
+    Parameters
+    ----------
+    pattern : Pattern
+        The log-intensity profile f(u) shown on the monitor.
+    kernel : Kernel
+        The pixel region (columns u, rows v).
+    camera : Camera
+        Focal length, distance to the monitor, contrast threshold C.
+    params : DvsParams
+        The non-idealities.
+    rng : numpy.random.Generator
+        Draws the mismatch, the initial residuals and the noise.
+    store_events : bool
+        Keep the events (else only counts).
+    capacity : int
+        Largest number of events in one window.
+    """
 
     def __init__(self, pattern: Pattern, kernel: Kernel, camera: Camera, params: DvsParams,
-                 rng: np.random.Generator, store_events: bool = True, capacity: int = 1 << 20):
+                 rng: np.random.Generator, store_events: bool = True, capacity: int = 1 << 20) -> None:
         self.pattern, self.kernel, self.camera, self.params = pattern, kernel, camera, params
         self.x0, self.y0, _, _ = kernel.pixel_box(camera)
         f = pattern.numeric_expr()
         fn = sp.lambdify(U, f, "numpy")
-        self._f = lambda s: np.asarray(fn(s) + 0 * s, dtype=float)
+        self._f: Callable[[np.ndarray], np.ndarray] = lambda s: np.asarray(fn(s) + 0 * s, dtype=float)
         self.u_cols = kernel.column_u()
         self.g = camera.fx / camera.Z
         n = kernel.nu * kernel.nv
@@ -147,13 +183,16 @@ class KernelSensor:
         self.weights = kernel.weight_array().ravel()
         C = camera.C
         if params.mismatch > 0:
-            self.c_on = np.clip(rng.normal(C, params.mismatch * C, n), 0.1 * C, None)
-            self.c_off = np.clip(rng.normal(C, params.mismatch * C, n), 0.1 * C, None)
+            self.c_on = np.clip(rng.normal(C, params.mismatch * C, n), MIN_THRESHOLD * C, None)
+            self.c_off = np.clip(rng.normal(C, params.mismatch * C, n), MIN_THRESHOLD * C, None)
         else:
             self.c_on = np.full(n, C)
             self.c_off = np.full(n, C)
         self.t_last = np.full(n, -1e9)
-        self.ref = None
+        self.ref = np.full(n, math.nan)  # reference log level per pixel, set by start()
+        self._started = False
+        self._last_L = np.full(kernel.nu, math.nan)
+        self._fmax: float | None = None
         self.leak = params.leak_rate * C
         self.rng = rng
         self.store = store_events
@@ -166,7 +205,25 @@ class KernelSensor:
         self._ulo, self._uhi = pattern.u_range
 
     def log_intensity(self, x_rel: np.ndarray) -> np.ndarray:
-        """Log intensity of each kernel column for robot positions x_rel [m] (relative to the pattern)."""
+        """Log intensity of each kernel column for robot positions x_rel (relative to the pattern).
+
+        Column u sees the pattern at u - g x with g = fx / Z.
+
+        Parameters
+        ----------
+        x_rel : numpy.ndarray
+            Robot positions relative to the pattern [m].
+
+        Returns
+        -------
+        numpy.ndarray
+            (len(x_rel), nu) log intensities, with the monitor's quantisation and gamma.
+
+        Raises
+        ------
+        ConfigError
+            If a column sees past the pattern's range.
+        """
         u = self.u_cols[None, :] - self.g * np.asarray(x_rel, dtype=float)[:, None]
         if u.min() < self._ulo or u.max() > self._uhi:
             raise ConfigError(
@@ -184,19 +241,50 @@ class KernelSensor:
         return L
 
     def _f_max(self) -> float:
-        if not hasattr(self, "_fmax"):
-            grid = np.linspace(*self.pattern.u_range, 4001)
+        if self._fmax is None:
+            grid = np.linspace(*self.pattern.u_range, F_MAX_SAMPLES)
             self._fmax = float(self._f(grid).max())
         return self._fmax
 
     def start(self, x_rel0: float) -> None:
+        """Set each pixel's reference level at the first position.
+
+        Parameters
+        ----------
+        x_rel0 : float
+            The robot's position relative to the pattern [m].
+        """
         L = self.log_intensity(np.array([x_rel0]))[0]
         self.ref = L[self.col_of_pixel].copy()
+        self._last_L = L
+        self._started = True
         if self.params.mismatch > 0:  # random initial residual, as in a camera that has been running
             self.ref -= self.rng.uniform(0, 1, self.ref.shape) * self.c_off
 
     def advance(self, times: np.ndarray, x_rel: np.ndarray) -> int:
-        """Advance over samples (times [s], robot positions); return the net count (ON - OFF)."""
+        """Advance over the samples of one window and count its events.
+
+        Parameters
+        ----------
+        times : numpy.ndarray
+            Sample times [s], increasing; the log intensity is linear between them.
+        x_rel : numpy.ndarray
+            The robot's position relative to the pattern at each sample [m].
+
+        Returns
+        -------
+        int
+            The net count N = ON - OFF events of the kernel (Theorem 1's N, noise included).
+
+        Raises
+        ------
+        SimulationError
+            If :meth:`start` was not called.
+        ConfigError
+            If the event buffer overflows or the kernel sees past the pattern.
+        """
+        if not self._started:
+            raise SimulationError("KernelSensor.advance before start(): set the reference levels first")
         L = self.log_intensity(x_rel)
         self._last_L = L[-1]
         n_ev, net_total = _window_events(np.ascontiguousarray(L), np.asarray(times, dtype=float),
@@ -234,19 +322,52 @@ class KernelSensor:
         return ev
 
     def residual(self) -> np.ndarray:
-        """L - ref per pixel (for the exact count identity of the ideal camera)."""
+        """L - ref per pixel (for the exact count identity of the ideal camera).
+
+        Returns
+        -------
+        numpy.ndarray
+            Log intensity at the last sample minus the reference level, per pixel.
+        """
         return self._last_L[self.col_of_pixel] - self.ref
 
+    def pop_events(self) -> np.ndarray:
+        """The events of the last window, removed from the stored ones (a camera's stream).
+
+        Returns
+        -------
+        numpy.ndarray
+            The last window's events in time order (:data:`EVENT_DTYPE`).
+        """
+        return self._chunks.pop() if self._chunks else np.empty(0, EVENT_DTYPE)
+
     def events(self) -> np.ndarray:
+        """Every stored event.
+
+        Returns
+        -------
+        numpy.ndarray
+            The events of all windows (:data:`EVENT_DTYPE`), in time order.
+        """
         if not self._chunks:
             return np.empty(0, EVENT_DTYPE)
         return np.concatenate(self._chunks)
 
 
 class DvsCamera:
-    """Both kernels of a setup (quadratic K1, linear K2) as one simulated camera."""
+    """Both kernels of a setup (quadratic K1, linear K2) as one simulated camera.
 
-    def __init__(self, setup, params: DvsParams | None = None, store_events: bool = True):
+    Parameters
+    ----------
+    setup : Setup
+        Camera, patterns and kernels.
+    params : DvsParams, optional
+        The non-idealities (v2e's defaults).
+    store_events : bool
+        Keep the events (else only counts).
+    """
+
+    def __init__(self, setup: Setup, params: DvsParams | None = None, store_events: bool = True) -> None:
         self.params = params or DvsParams()
         rng = np.random.default_rng(self.params.seed)
         self.sensors = [
@@ -255,17 +376,56 @@ class DvsCamera:
         ]
 
     def start(self, x_rel0: float) -> None:
+        """Set every pixel's reference level at the first position.
+
+        Parameters
+        ----------
+        x_rel0 : float
+            The robot's position relative to the pattern [m].
+        """
         for s in self.sensors:
             s.start(x_rel0)
 
-    def advance(self, times, x_rel) -> tuple[int, int]:
-        """Net counts (K1, K2) over the samples."""
-        return tuple(s.advance(times, x_rel) for s in self.sensors)
+    def advance(self, times: np.ndarray, x_rel: np.ndarray) -> tuple[int, int]:
+        """Net counts (K1, K2) over the samples of one window.
+
+        Parameters
+        ----------
+        times : numpy.ndarray
+            Sample times [s].
+        x_rel : numpy.ndarray
+            The robot's position relative to the pattern at each sample [m].
+
+        Returns
+        -------
+        tuple of int
+            Net counts N_q of K1 and N_l of K2.
+        """
+        q, lin = self.sensors
+        return q.advance(times, x_rel), lin.advance(times, x_rel)
+
+    def pop_events(self) -> np.ndarray:
+        """The last window's events of both kernels, removed from the stored ones.
+
+        Returns
+        -------
+        numpy.ndarray
+            K1's events then K2's (each in time order; not merged).
+        """
+        return np.concatenate([s.pop_events() for s in self.sensors])
 
     def events(self) -> np.ndarray:
+        """Every stored event of both kernels.
+
+        Returns
+        -------
+        numpy.ndarray
+            The events in time order (:data:`EVENT_DTYPE`).
+        """
         ev = np.concatenate([s.events() for s in self.sensors])
         return ev[np.argsort(ev["t"], kind="stable")]
 
     @property
     def total_events(self) -> int:
+        """Events produced so far (stored or not)."""
         return sum(s.total_events for s in self.sensors)

@@ -1,0 +1,95 @@
+"""Estimator study and calibration: motions, least-squares constants, Table 1, recordings."""
+
+import math
+
+import numpy as np
+import pytest
+
+from ebvs_cert.events import write_evt3
+from ebvs_cert.exceptions import ConfigError
+from ebvs_cert.model.estimator import theoretical_alphas
+from ebvs_cert.sim.dvs import DvsCamera, DvsParams
+from ebvs_cert.sim.study import (
+    Motion,
+    StudyResult,
+    calibrate_alphas,
+    calibrate_from_recording,
+    estimator_study,
+    random_oscillation,
+)
+
+#: Relative agreement of a numerical derivative with the motion's exact velocity.
+DERIVATIVE_TOL = 1e-6
+#: Calibrated constants against Theorem 1's 1 / (C dt): the same order (the paper's 10-25 %).
+ALPHA_RATIO_RANGE = (0.5, 2.0)
+#: A recording's constants against the simulator's own calibration of the same camera.
+CALIBRATION_REL = 0.1
+STUDY_SECONDS = 4.0
+
+
+def test_random_oscillation_speed_bound_is_exact():
+    m = random_oscillation(0.45, np.random.default_rng(1))
+    assert float(np.abs(m.A * m.w).sum()) == pytest.approx(0.45, rel=1e-12)
+    t = np.linspace(0, 5, 20001)
+    assert np.abs(m.v(t)).max() <= 0.45 + 1e-12
+    env = m.envelope(5.0)
+    assert env.x_min <= m.x(t).min() and env.x_max >= m.x(t).max() and env.v_max == pytest.approx(0.45)
+    with pytest.raises(ConfigError, match="positive"):
+        random_oscillation(0.0, np.random.default_rng(1))
+
+
+def test_motion_velocity_is_the_derivative():
+    m = Motion(np.array([0.1, 0.05]), np.array([4.0, 5.5]), np.array([0.3, 1.0]))
+    t, h = np.linspace(0, 3, 301), 1e-6
+    np.testing.assert_allclose(m.v(t), (m.x(t + h) - m.x(t - h)) / (2 * h), rtol=DERIVATIVE_TOL, atol=1e-9)
+    assert np.shape(m.x(0.5)) == ()
+
+
+@pytest.fixture(scope="module")
+def study(paper):
+    return estimator_study(paper, v_max=0.45, duration=STUDY_SECONDS)
+
+
+def test_estimator_study(paper, study):
+    assert study.windows == int(round(STUDY_SECONDS / paper.control.dt))
+    assert study.sigma == paper.pattern_q.param_dict["sigma"] and study.k == paper.pattern_l.param_dict["k"]
+    assert 0 < study.rel_e_q < 1 and 0 < study.rel_e_l < 1
+    tq, tl = theoretical_alphas(paper)
+    assert ALPHA_RATIO_RANGE[0] < study.alpha_q / tq < ALPHA_RATIO_RANGE[1]
+    assert ALPHA_RATIO_RANGE[0] < study.alpha_l / tl < ALPHA_RATIO_RANGE[1]
+    assert study.eps_q > 0 and study.eps_l > 0 and math.isfinite(study.a_max)
+
+
+def test_study_is_deterministic_and_round_trips(paper, study):
+    assert estimator_study(paper, v_max=0.45, duration=STUDY_SECONDS) == study  # by value, every field
+    d = study.to_dict()
+    assert StudyResult.from_dict(d) == study
+    with pytest.raises(ConfigError, match="keys"):
+        StudyResult.from_dict({**d, "extra": 1})
+
+
+def test_study_pattern_parameters(paper):
+    r = estimator_study(paper, v_max=0.45, sigma=430.0, k=1.299e-3, duration=1.0)
+    assert (r.sigma, r.k) == (430.0, 1.299e-3)
+
+
+def test_calibrate_from_recording_library(paper, tmp_path):
+    """The library call behind ``ebvs-cert calibrate``: a recording with ground truth."""
+    rng = np.random.default_rng(5)
+    motion = random_oscillation(0.6, rng)
+    cam = DvsCamera(paper, DvsParams(seed=5))
+    cam.start(float(motion.x(0.0)))
+    dt = paper.control.dt
+    for k in range(int(8.0 / dt)):
+        ts = k * dt + np.linspace(0, dt, 21)
+        cam.advance(ts, motion.x(ts))
+    write_evt3(tmp_path / "cal.raw", cam.events())
+    tt = np.arange(0, 8.0, 1e-3)
+    aq, al, info = calibrate_from_recording(paper, tmp_path / "cal.raw", tt * 1e6, motion.x(tt))
+    ref_q, ref_l = calibrate_alphas(paper, DvsParams(seed=5))
+    assert aq == pytest.approx(ref_q, rel=CALIBRATION_REL) and al == pytest.approx(ref_l, rel=CALIBRATION_REL)
+    assert info["windows"] > 1000 and info["e_q"] > 0 and info["e_l"] > 0
+    with pytest.raises(ConfigError, match="increase"):
+        calibrate_from_recording(paper, tmp_path / "cal.raw", tt[::-1] * 1e6, motion.x(tt))
+    with pytest.raises(ConfigError, match="fewer than 10"):
+        calibrate_from_recording(paper, tmp_path / "cal.raw", tt[:20] * 1e6, motion.x(tt[:20]))
