@@ -5,7 +5,7 @@ subpackages hold one concept a module, imports flowing one way::
 
     setup -> model -> certify, events -> codegen -> sim -> runtime -> paper -> cli
 
-Heavy parts (cvxpy, numba, casadi) load on first use of a name that needs them,
+Every name but the errors loads on first use (sympy, cvxpy, numba and casadi are heavy),
 so ``import ebvs_cert`` and ``ebvs-cert --version`` stay quick.
 
 Examples
@@ -33,33 +33,50 @@ from .exceptions import (
     ProfileError,
     SimulationError,
 )
-from .setup import Camera, Control, IssEnvelope, Kernel, Orbit, Pattern, Plant, Setup, load_setup, paper_setup
 
 __version__ = "0.1.0"
 
 #: Facade names loaded on first use, and the module that defines each.
 _LAZY = {
-    "derive_estimator": "model.estimator",
-    "estimator_bounds": "model.estimator",
-    "MotionEnvelope": "model.estimator",
-    "PeriodicSystem": "certify.ltv",
-    "floquet": "certify.ltv",
-    "certify_setup": "certify.orbit",
-    "SetupCertificate": "certify.orbit",
-    "stability_map": "certify.maps",
-    "count_file": "events.counting",
-    "open_events": "events.io",
-    "KernelBox": "events.types",
+    "paper_setup": "setup",
+    "load_setup": "setup",
+    "Setup": "setup",
+    "Camera": "setup",
+    "Control": "setup",
+    "IssEnvelope": "setup",
+    "Kernel": "setup",
+    "Orbit": "setup",
+    "Pattern": "setup",
+    "Plant": "setup",
+    "derive_estimator": "model",
+    "estimator_bounds": "model",
+    "MotionEnvelope": "model",
+    "PeriodicSystem": "certify",
+    "floquet": "certify",
+    "certify_setup": "certify",
+    "SetupCertificate": "certify",
+    "certify_ltv": "certify.pipeline",
+    "LtvCertificate": "certify.pipeline",
+    "stability_map": "certify",
+    "count_file": "events",
+    "open_events": "events",
+    "KernelBox": "events",
     "generate": "codegen",
-    "simulate": "sim.closed_loop",
-    "SimConfig": "sim.closed_loop",
-    "run": "runtime.loop",
-    "RuntimeConfig": "runtime.loop",
+    "simulate": "sim",
+    "SimConfig": "sim",
+    "SimulationResult": "sim",
+    "plot_simulation": "sim",
+    "run": "runtime",
+    "RuntimeConfig": "runtime",
+    "RunSummary": "runtime",
+    "open_source": "runtime",
+    "open_actuator": "runtime",
+    "sim_in_the_loop": "runtime",
+    "plot_run_log": "runtime",
 }
 
 __all__ = [
-    "__version__", "paper_setup", "load_setup", "Setup", "Camera", "Control", "IssEnvelope", "Kernel",
-    "Orbit", "Pattern", "Plant", "EbvsError", "ConfigError", "ProfileError", "KernelError",
+    "__version__", "EbvsError", "ConfigError", "ProfileError", "KernelError",
     "CertificationError", "PeriodicSystemError", "EventFormatError", "ActuatorError", "CodegenError",
     "SimulationError", *_LAZY,
 ]
@@ -79,13 +96,30 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .certify.ltv import PeriodicSystem, floquet  # noqa: F401
-    from .certify.maps import stability_map  # noqa: F401
-    from .certify.orbit import SetupCertificate, certify_setup  # noqa: F401
+    from .certify import PeriodicSystem, SetupCertificate, certify_setup, floquet, stability_map  # noqa: F401
+    from .certify.pipeline import LtvCertificate, certify_ltv  # noqa: F401
     from .codegen import generate  # noqa: F401
-    from .events.counting import count_file  # noqa: F401
-    from .events.io import open_events  # noqa: F401
-    from .events.types import KernelBox  # noqa: F401
-    from .model.estimator import MotionEnvelope, derive_estimator, estimator_bounds  # noqa: F401
-    from .runtime.loop import RuntimeConfig, run  # noqa: F401
-    from .sim.closed_loop import SimConfig, simulate  # noqa: F401
+    from .events import KernelBox, count_file, open_events  # noqa: F401
+    from .model import MotionEnvelope, derive_estimator, estimator_bounds  # noqa: F401
+    from .runtime import (  # noqa: F401
+        RunSummary,
+        RuntimeConfig,
+        open_actuator,
+        open_source,
+        plot_run_log,
+        run,
+        sim_in_the_loop,
+    )
+    from .setup import (  # noqa: F401
+        Camera,
+        Control,
+        IssEnvelope,
+        Kernel,
+        Orbit,
+        Pattern,
+        Plant,
+        Setup,
+        load_setup,
+        paper_setup,
+    )
+    from .sim import SimConfig, SimulationResult, plot_simulation, simulate  # noqa: F401
