@@ -9,6 +9,7 @@ reason), 2 bad input (raise an :class:`~ebvs_cert.exceptions.EbvsError`, or a bu
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import os
@@ -114,7 +115,26 @@ def print_json(obj: Any) -> None:
     obj : object
         Anything :func:`jsonable` accepts.
     """
-    print(_dumps(jsonable(obj), 0))
+    with paused_gc():
+        print(_dumps(jsonable(obj), 0))
+
+
+@contextmanager
+def paused_gc() -> Iterator[None]:
+    """Pause the cyclic garbage collector while a block builds many small objects (lists of
+    window counts: no cycles, and each collection pass only costs time).
+
+    Yields
+    ------
+    None
+    """
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 def print_table(title: str, rows: dict[str, Any], indent: int = 0) -> None:

@@ -10,7 +10,7 @@ import argparse
 
 from ..events import KernelBox, count_file, event_info
 from ..exceptions import EventFormatError
-from .common import check_output_file, print_json, print_warnings, report
+from .common import check_output_file, paused_gc, print_json, print_warnings, report
 
 __all__ = ["cmd_events_info", "cmd_events_count"]
 
@@ -56,7 +56,8 @@ def cmd_events_count(args: argparse.Namespace) -> int:
     if args.csv:
         res.write_csv(args.csv)
     if args.json:
-        print_json(res.to_dict())
+        with paused_gc():
+            print_json(res.to_dict())
     elif not args.csv:
         print(f"window {res.window_us} us from t0 = {res.t0_us} us, {len(res.net)} windows, "
               f"{res.events} events ({res.in_kernels} in kernels, {res.corrupt} corrupt words)")
