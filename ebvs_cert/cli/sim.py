@@ -54,7 +54,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     Parameters
     ----------
     args : argparse.Namespace
-        ``config``, ``law_switch``, ``duration``, ``ideal``, ``ideal_camera``, ``median``, ``x0``,
+        ``config``, ``law_switch``, ``duration``, ``ideal``, ``feedback``, ``ideal_camera``, ``median``, ``x0``,
         ``v0``, ``target_switch``, ``switch_period``, ``seed``, ``plot``, ``events_out`` and ``json``.
 
     Returns
@@ -75,7 +75,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.events_out:
         check_output_file(args.events_out, "--events-out")
     dvs = DvsParams.ideal() if args.ideal_camera else DvsParams(seed=args.seed)
-    cfg = SimConfig(duration=args.duration, ideal=args.ideal, dvs=dvs, median=args.median,
+    feedback = args.feedback or ("instant" if args.ideal else "events")
+    if args.ideal and feedback != "instant":
+        raise ConfigError(f"--ideal means --feedback instant, not {feedback}")
+    cfg = SimConfig(duration=args.duration, feedback=feedback, dvs=dvs, median=args.median,
                     x0=args.x0, v0=args.v0, target_switch=args.switch_period if args.target_switch else None,
                     store_events=bool(args.events_out), progress=not args.json)
     res = simulate(setup, cfg)

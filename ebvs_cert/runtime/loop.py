@@ -45,8 +45,8 @@ Law = Callable[[float, float, float], float]
 class RuntimeConfig:
     """Options of the runtime loop (the setup gives window, kernels, gain and constants)."""
 
-    median: int = 3
-    """Median-filter length in windows (odd)."""
+    median: int | None = None
+    """Median-filter length in windows (odd); None: ``setup.control.median``."""
     u_max: float = 1.0
     """Duty saturation |u| <= u_max."""
     no_event_timeout_us: int = 200_000
@@ -71,7 +71,7 @@ class RuntimeConfig:
     """K2 constant; None: the setup's calibrated value, else Theorem 1's 1 / (C_l dt)."""
 
     def __post_init__(self) -> None:
-        if self.median < 1 or self.median % 2 == 0:
+        if self.median is not None and (self.median < 1 or self.median % 2 == 0):
             raise ConfigError(f"median length must be odd and >= 1, got {self.median}")
         if not self.u_max > 0 or not self.no_event_timeout_us > 0 or not self.storm_rate > 0:
             raise ConfigError("u_max, no_event_timeout_us and storm_rate must be positive")
@@ -217,6 +217,7 @@ def run(source: Iterable[np.ndarray], actuator: Actuator, setup: Setup | None = 
     counter = StreamingCounter(setup_kernels(setup), W, width=setup.camera.width, height=setup.camera.height)
     dog = Watchdog(cfg, W)
     aq, al = resolve_alphas(setup, cfg.alpha_q, cfg.alpha_l)
+    m = setup.control.median if cfg.median is None else cfg.median
     hq: list[int] = []
     hl: list[int] = []
     tally = _Tally()
@@ -230,7 +231,7 @@ def run(source: Iterable[np.ndarray], actuator: Actuator, setup: Setup | None = 
         t_start = ref_ns[0]
         hq.append(int(net[0]))
         hl.append(int(net[1]))
-        if len(hq) > cfg.median:
+        if len(hq) > m:
             hq.pop(0)
             hl.pop(0)
         xv_hat = aq * _median(hq)

@@ -280,8 +280,14 @@ class Control:
     """What picks the forward or backward plant constants of law (8): "v_hat" (the paper: the
     sign of the velocity estimate), or "reference" (the sign of the orbit's velocity
     a omega cos(omega t), the switching the certificate's linearisation assumes)."""
+    median: int = 3
+    """Windows in the median filter of each estimate (odd; 1: none), read by the simulator, the
+    runtime and the ``sampled`` certificate alike."""
 
     def __post_init__(self) -> None:
+        if isinstance(self.median, bool) or not isinstance(self.median, (int, np.integer)) \
+                or self.median < 1 or self.median % 2 == 0:
+            raise ConfigError(f"Control.median must be an odd integer >= 1, got {self.median!r}")
         if self.switch not in SWITCHES:
             raise ConfigError(f"Control.switch must be one of {SWITCHES}, got {self.switch!r}")
         check_positive("Control.K", self.K)

@@ -38,6 +38,8 @@ __all__ = ["SimConfig", "SimulationResult", "simulate", "orbit_metrics", "rk4_wi
 #: Fewest windows a run may have: the first window only applies the initial command, and
 #: :func:`orbit_metrics` (and the real-time factor) need at least two samples.
 MIN_WINDOWS = 2
+#: What the law can be fed (see :attr:`SimConfig.feedback`).
+FEEDBACKS = ("events", "window", "instant")
 #: A diverged loop: |x| beyond this [m] stops the run.
 DIVERGED_X = 10.0
 
@@ -49,13 +51,17 @@ class SimConfig:
     duration: float = 30.0
     """Simulated time [s]."""
     ideal: bool = False
-    """Feed back the exact x xdot and xdot (no camera)."""
+    """Feed back the exact x xdot and xdot (no camera): ``feedback = "instant"``."""
+    feedback: str = "events"
+    """What the law is fed: ``events`` (the camera's counts, the default), ``window`` (the exact
+    window averages of x xdot and xdot, what ideal counts measure: the ``sampled`` model of
+    ``certify``), or ``instant`` (x xdot and xdot at the window's start; same as ``ideal``)."""
     dvs: DvsParams = field(default_factory=DvsParams)
     """Event-camera non-idealities."""
     substeps: int = 20
     """RK4 sub-steps (and event-interpolation intervals) per window."""
-    median: int = 3
-    """Median-filter length in windows (odd; 1 disables it)."""
+    median: int | None = None
+    """Median-filter length in windows (odd; 1 disables it); None: ``setup.control.median``."""
     x0: float = 0.0
     """Initial position [m]."""
     v0: float | None = None
@@ -82,8 +88,24 @@ class SimConfig:
             raise ConfigError(f"duration must be positive, got {self.duration}")
         if self.substeps < 1:
             raise ConfigError("substeps must be >= 1")
-        if self.median < 1 or self.median % 2 == 0:
+        if self.median is not None and (self.median < 1 or self.median % 2 == 0):
             raise ConfigError(f"median filter length must be odd and >= 1, got {self.median}")
+        if self.feedback not in FEEDBACKS:
+            raise ConfigError(f"feedback must be one of {FEEDBACKS}, got {self.feedback!r}")
+        if self.ideal and self.feedback not in ("events", "instant"):
+            raise ConfigError(f"ideal=True means feedback='instant', not {self.feedback!r}")
+        if self.ideal:
+            object.__setattr__(self, "feedback", "instant")
+        elif self.feedback == "instant":
+            object.__setattr__(self, "ideal", True)
+
+
+def _median(values: list[float]) -> float:
+    """Median of the filter's few values without a numpy call per window (as numpy.median:
+    the mean of the middle two while the history is still shorter than an odd length)."""
+    s = sorted(values)
+    h = len(s) // 2
+    return s[h] if len(s) % 2 else 0.5 * (s[h - 1] + s[h])
 
 
 @numba.njit(cache=True)
@@ -311,12 +333,16 @@ def simulate(setup: Setup | None = None, cfg: SimConfig | None = None,
     pf = np.array([pl.p1_fwd, pl.p2_fwd, pl.p3_fwd])
     pb = np.array([pl.p1_bwd, pl.p2_bwd, pl.p3_bwd])
     u_max = setup.control.u_max
-    if cfg.ideal:  # exact feedback: the constants are not used
+    camera = cfg.feedback == "events"
+    if not camera:  # exact feedback: the constants are not used
         aq = al = math.nan
     else:
         fallback = (lambda: calibrate_alphas(setup, cfg.dvs)) if cfg.calibrate else None
         aq, al = resolve_alphas(setup, cfg.alpha_q, cfg.alpha_l, fallback)
-    cam = None if cfg.ideal else DvsCamera(setup, cfg.dvs, store_events=cfg.store_events)
+    cam = DvsCamera(setup, cfg.dvs, store_events=cfg.store_events) if camera else None
+    m = setup.control.median if cfg.median is None else cfg.median
+    window = cfg.feedback == "window"
+    scale_q, scale_l = (aq, al) if camera else (1.0, 1.0)  # counts -> estimates
 
     def target(t: float) -> float:
         if cfg.target_switch is None:
@@ -331,8 +357,8 @@ def simulate(setup: Setup | None = None, cfg: SimConfig | None = None,
     v = setup.orbit.a * setup.orbit.omega if cfg.v0 is None else cfg.v0
     if cam is not None:
         cam.start(x - target(0.0))
-    hist_q: list[int] = []
-    hist_l: list[int] = []
+    hist_q: list[float] = []
+    hist_l: list[float] = []
     xv_hat = v_hat = 0.0
     it: Any = range(n)
     if cfg.progress:
@@ -349,29 +375,35 @@ def simulate(setup: Setup | None = None, cfg: SimConfig | None = None,
         if u_max is not None:
             u = min(max(u, -u_max), u_max)
         if not math.isfinite(u):
-            raise ConfigError(f"controller returned {u} at t = {t0:.3f} s")
+            raise SimulationError(f"controller returned {u} at t = {t0:.3f} s")
         T_out[k], X[k], V[k], Uc[k], XV[k], VH[k], TG[k] = t0, x, v, u, xv_hat, v_hat, c
+        x_start = x - c
         x, v = rk4_window(x, v, u, t0, dt, nsub, pf, pb, pl.beta, bt, bx, bv)
         if not (math.isfinite(x) and math.isfinite(v)) or abs(x) > DIVERGED_X:
-            raise ConfigError(f"the closed loop diverged at t = {t0:.2f} s (x = {x:.3g} m)")
-        if cam is not None:
-            nq, nl = cam.advance(bt, bx - np.array([target(s) for s in bt]) if cfg.target_switch else bx)
-            counts[k] = (nq, nl)
-            hist_q.append(nq)
-            hist_l.append(nl)
-            if len(hist_q) > cfg.median:
+            raise SimulationError(f"the closed loop diverged at t = {t0:.2f} s (x = {x:.3g} m)")
+        if cam is not None or window:
+            if cam is not None:
+                nq, nl = cam.advance(bt, bx - np.array([target(s) for s in bt]) if cfg.target_switch else bx)
+                counts[k] = (nq, nl)
+                hist_q.append(nq)
+                hist_l.append(nl)
+            else:  # what exact counts measure: the window averages of x xdot and xdot
+                x_end = x - target(t0 + dt)
+                hist_q.append((x_end * x_end - x_start * x_start) / (2 * dt))
+                hist_l.append((x_end - x_start) / dt)
+            if len(hist_q) > m:
                 hist_q.pop(0)
                 hist_l.pop(0)
-            xv_hat = aq * float(np.median(hist_q))
-            v_hat = al * float(np.median(hist_l))
+            xv_hat = scale_q * _median(hist_q)
+            v_hat = scale_l * _median(hist_l)
     wall = time.perf_counter() - t_wall
     x_rel = X - TG
     metrics = orbit_metrics(T_out, x_rel, V, setup.orbit.a, setup.orbit.omega)
     return SimulationResult(
         t=T_out, x=X, v=V, u=Uc, xv_hat=XV, v_hat=VH, counts=counts, target=TG, metrics=metrics,
-        events_total=0 if cam is None else cam.total_events, wall_seconds=wall, ideal=cfg.ideal,
+        events_total=0 if cam is None else cam.total_events, wall_seconds=wall, ideal=not camera,
         events=cam.events() if (cam is not None and cfg.store_events) else None,
-        alphas=(math.nan, math.nan) if cfg.ideal else (aq, al),
+        alphas=(aq, al),
     )
 
 
