@@ -20,11 +20,12 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from ..exceptions import CertificationError
+from ..exceptions import CertificationError, ConfigError
 from ..model.control_law import SYM, T, linearisation
 from ..setup import Setup
 from .corollaries import ConstantPCertificate, corollary1_for_setup
 from .iss import IssResult, check_ellipsoid_size, iss_radius
+from .loop_models import DEFAULT_PHASES, LoopCertificate, certify_plant_loop, certify_sampled_loop
 from .ltv import FloquetResult, PeriodicSystem, floquet, kappa_star, require_trig, trig_coefficients_symbolic
 from .lyapunov import (
     DEFAULT_DEGREE,
@@ -35,7 +36,10 @@ from .lyapunov import (
     max_certified_rate,
 )
 
-__all__ = ["orbit_system", "SetupCertificate", "certify_setup"]
+__all__ = ["orbit_system", "SetupCertificate", "certify_setup", "LOOP_MODELS"]
+
+#: The models of the closed loop that ``certify_setup`` certifies.
+LOOP_MODELS = ("paper", "plant", "sampled")
 
 
 @lru_cache(maxsize=1)
@@ -183,6 +187,7 @@ class SetupCertificate:
             "constant_P": self.constant_P.to_dict(),
             "iss": self.iss.to_dict() if self.iss is not None else None,
             "seconds": self.seconds,
+            "model": "paper",
             "floquet": fl,
             "rate_search": rs.to_dict(),
             "kappa_certificate": self.kappa_cert.to_dict(),
@@ -215,13 +220,21 @@ class SetupCertificate:
 
 
 def certify_setup(setup: Setup, degree: int | None = None, iss: bool = True,
-                  iss_degree: int = 2) -> SetupCertificate:
+                  iss_degree: int = 2, model: str = "paper", phases: int = DEFAULT_PHASES
+                  ) -> SetupCertificate | LoopCertificate:
     """Floquet, the largest certified rate, kappa at the paper's rate and the ISS radii.
 
     Parameters
     ----------
     setup : Setup
         The setup whose orbit is certified.
+    model : str
+        ``paper`` (the paper's linearisation A(t), forward constants: Corollaries 1-2 and the
+        periodic P(t) by SDP), ``plant`` (the continuous loop on the switched plant, saltation
+        jumps at the reversals) or ``sampled`` (the loop as it runs: window averages, the
+        median of ``setup.control.median`` windows, the held command, over the grid's phase).
+    phases : int
+        Phases of the window grid computed for ``sampled``.
     degree : int, optional
         Degree of the periodic P(theta); :data:`~ebvs_cert.certify.lyapunov.DEFAULT_DEGREE`
         by default.
@@ -232,8 +245,10 @@ def certify_setup(setup: Setup, degree: int | None = None, iss: bool = True,
 
     Returns
     -------
-    SetupCertificate
-        ``cert.certified``, ``cert.P(t)``, Corollary 1's certificate, kappa and the ISS radii.
+    SetupCertificate or LoopCertificate
+        For ``paper``: ``cert.certified``, ``cert.P(t)``, Corollary 1's certificate, kappa and
+        the ISS radii; for ``plant`` and ``sampled``: the exact rate, the certified rate, kappa,
+        the worst-case radii and what the certificate covers.
 
     Raises
     ------
@@ -246,6 +261,12 @@ def certify_setup(setup: Setup, degree: int | None = None, iss: bool = True,
     ``cert = certify_setup(paper_setup(), iss=False)`` takes a few seconds; then
     ``cert.P(t)`` is the certified P at t seconds and ``cert.to_dict()`` the JSON report.
     """
+    if model not in LOOP_MODELS:
+        raise ConfigError(f"model must be one of {LOOP_MODELS}, got {model!r}")
+    if model == "plant":
+        return certify_plant_loop(setup, iss=iss)
+    if model == "sampled":
+        return certify_sampled_loop(setup, phases=phases, median=setup.control.median, iss=iss)
     degree = DEFAULT_DEGREE if degree is None else degree
     sec: dict[str, float] = {}
     t0 = time.perf_counter()

@@ -36,6 +36,20 @@ def cmd_certify(args: argparse.Namespace) -> int:
         0 certified, 1 not certified.
     """
     setup = load_cli_setup(args)
+    model = getattr(args, "model", "paper")
+    if model != "paper":
+        steps = f"certify --model {model}: orbit, lifted monodromy, certificate" + (
+            "" if args.no_iss else ", worst-case radii")
+        with progress(steps, enabled=not args.json):
+            loop = certify_setup(setup, iss=not args.no_iss, model=model, phases=args.phases)
+        lout = loop.to_dict()
+        lout["setup"] = {"a": setup.orbit.a, "omega": setup.orbit.omega, "K": setup.control.K,
+                         "dt": setup.control.dt, "median": setup.control.median, "switch": setup.control.switch}
+        if args.json:
+            print_json(lout)
+        else:
+            print_loop_table(lout)
+        return 0 if loop.certified else not_certified(lout["status"])
     check_sdp_degree(orbit_system(setup, fast=True), args.degree)
     steps = f"certify: Floquet, SDP of degree {args.degree}" + ("" if args.no_iss else ", ISS radii")
     with progress(steps, enabled=not args.json):
@@ -48,6 +62,35 @@ def cmd_certify(args: argparse.Namespace) -> int:
     else:
         print_certificate_table(out)
     return 0 if res.certified else not_certified(out["status"])
+
+
+def print_loop_table(out: dict[str, Any]) -> None:
+    """Print ``LoopCertificate.to_dict()`` (``certify --model plant|sampled``) as a short report.
+
+    Parameters
+    ----------
+    out : dict
+        What :meth:`~ebvs_cert.certify.loop_models.LoopCertificate.to_dict` returns.
+    """
+    print(f"model                    {out['model']} (switch {out['setup']['switch']}, window "
+          f"{out['setup']['dt'] * 1e3:g} ms, median {out['setup']['median']})")
+    print(f"exact rate               {out['floquet_rate']:.6g} /s")
+    rate = out["certified_rate"]
+    print(f"certified rate           {_g(rate)}"
+          + (f"  ({out['certified_fraction_of_floquet']:.4f} of the exact)" if rate else ""))
+    print(f"kappa                    {_g(out['kappa'])}")
+    if len(out["cases"]) > 1:
+        print("rate against the window grid's phase:")
+        for c in out["cases"]:
+            print(f"  phase {c['phase'] * 1e3:7.3f} ms   exact {c['rate']:.6g}   certified {_g(c['certified_rate'])}")
+    if out.get("iss"):
+        i = out["iss"]
+        print(f"worst-case |x|           {i['position_lower']:.4g} .. {i['position_upper']:.4g} m "
+              f"(errors |e_q| <= {i['error_bound']['eps_q']}, |e_l| <= {i['error_bound']['eps_l']} per window)")
+    for n in out["notes"][:5]:
+        print(f"note: {n}")
+    print(f"covers: {out['covers']}")
+    print(out["status"])
 
 
 def _g(v: float | None) -> str:

@@ -175,10 +175,16 @@ def build_parser() -> argparse.ArgumentParser:
     _handler(s, "estimator", "cmd_estimator")
 
     s = sub.add_parser("certify", help="certify the orbit of the setup")
-    _common(s)
+    _common(s, switch=True)
+    s.add_argument("--model", choices=("paper", "plant", "sampled"), default="paper",
+                   help="paper: the paper's linearisation (forward constants); plant: the continuous loop on "
+                        "the switched plant (saltation at the reversals); sampled: the loop as it runs "
+                        "(window averages, median, held command, over the window grid's phase)")
+    s.add_argument("--phases", type=_int_at_least(1), default=8,
+                   help="phases of the window grid computed for --model sampled")
     s.add_argument("--degree", type=degree, default=4,
-                   help="degree N of the trig polynomial P(t); refused when the SDP would not fit "
-                        "the machine (degree <= 29 for the paper's orbit)")
+                   help="degree N of the trig polynomial P(t) (--model paper); refused when the SDP would not "
+                        "fit the machine (degree <= 24 for the paper's orbit)")
     s.add_argument("--no-iss", action="store_true", help="skip the ISS radii")
     s.add_argument("--json", action="store_true", help=_JSON_HELP)
     _handler(s, "certify", "cmd_certify")
@@ -237,8 +243,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--duration", type=pos, default=30.0,
                    help="simulated time [s]; at least two counting windows (2 dt)")
     s.add_argument("--ideal", action="store_true", help="feed back exact x xdot and xdot (no camera)")
+    s.add_argument("--feedback", choices=("events", "window", "instant"), default=None,
+                   help="what the law is fed: the camera's counts (events, default), the exact window averages "
+                        "(window: the certificate's sampled model) or x xdot, xdot at the window start (instant)")
     s.add_argument("--ideal-camera", action="store_true", help="no mismatch, refractory or noise")
-    s.add_argument("--median", type=_int_at_least(1), default=3, help="median filter length in windows (odd)")
+    s.add_argument("--median", type=_int_at_least(1), default=None,
+                   help="median filter length in windows (odd; default: [control] median of the setup, 3)")
     s.add_argument("--x0", type=_float(), default=0.0, help="initial position [m]")
     s.add_argument("--v0", type=_float(), default=None, help="initial velocity [m/s] (default a*omega)")
     s.add_argument("--target-switch", action="store_true", help="switch the target +-0.085 m (Fig. 5B)")
@@ -276,7 +286,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--realtime", action="store_true", help="pace a replay to the recording's time")
     s.add_argument("--spin-us", type=_float(nonnegative=True), default=500.0,
                    help="pacing spins this long before each read instead of sleeping (0: sleep only)")
-    s.add_argument("--median", type=_int_at_least(1), default=3, help="median filter length in windows (odd)")
+    s.add_argument("--median", type=_int_at_least(1), default=None,
+                   help="median filter length in windows (odd; default: [control] median of the setup, 3)")
     s.add_argument("--log", metavar="FILE.csv", help="per-window log")
     s.add_argument("--json", action="store_true", help=_JSON_HELP)
     _handler(s, "runtime", "cmd_run")

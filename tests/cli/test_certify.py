@@ -176,3 +176,12 @@ def test_negative_pattern_parameter_in_config(tmp_path, capsys):
     f.write_text('[pattern_q]\nexpr = "-u**2/(2*sigma**2)"\nparams = { sigma = -5.0 }\n')
     assert main(["certify", "--config", str(f)]) == 2
     assert "sigma" in one_line_error(capsys)
+
+
+def test_certify_model_plant_json(capsys):
+    """--model plant: the continuous loop on the switched plant, with the same top-level keys."""
+    assert main(["certify", "--model", "plant", "--law-switch", "reference", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["model"] == "plant" and d["certified"]
+    assert 0.97 * d["floquet_rate"] <= d["certified_rate"] <= d["floquet_rate"]
+    assert {"floquet_rate", "certified", "certified_rate", "kappa", "iss"} <= set(d)

@@ -1,0 +1,309 @@
+"""The sampled loop as the simulator and the robot run it: windows, median, held command.
+
+Per window k, t_k = phi + k dt (phi: the grid's phase relative to the orbit), the
+counts measure window averages; for exact counts
+
+    q_k = (x_k^2 - x_{k-1}^2) / (2 dt)   (of x xdot),     l_k = (x_k - x_{k-1}) / dt   (of xdot),
+
+the estimates are the medians of the last m of each, the command
+u_k = law(t_k, median q, median l) is held over [t_k, t_k + dt], and the plant
+switches its constants with the sign of its velocity. The state at t_k is
+z_k = (x_k, v_k, x_{k-1}, ..., x_{k-m}); over one orbit period T = N dt the map
+z_k -> z_{k+N} is a periodic discrete-time system. Its fixed point is the loop's
+orbit, the product of the window Jacobians its lifted monodromy, whose spectral
+radius gives the exact rate at that phase.
+
+The median of m windows, linearised, selects the middle window at each phase; where
+two windows tie on the orbit the map is not differentiable and the result says so.
+
+Examples
+--------
+>>> from ebvs_cert.setup import paper_setup
+>>> loop = SampledLoop(paper_setup().replace(control={"switch": "reference"}))
+>>> r = loop.analyse(phase=0.001)
+>>> 0.05 < r.rate < 0.2
+True
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import CertificationError, ConfigError
+from ..model.loop import SwitchedLaw, WindowFlow
+from ..setup import Setup
+from .discrete import discrete_monodromy
+
+__all__ = ["SampledLoop", "SampledOrbit", "PERIOD_TOL"]
+
+#: How close N dt must be to the orbit's period for the loop to be periodic [relative].
+PERIOD_TOL = 1e-9
+#: Relative closeness of two window values that counts as a tie of the median.
+TIE_TOL = 1e-9
+#: |beta v_hat| below which the tanh switch of law (8) is in its high-gain zone.
+HIGH_GAIN = 3.0
+#: Newton iterations and tolerance for the orbit's fixed point.
+NEWTON_STEPS = 30
+NEWTON_TOL = 1e-12
+#: Orbit periods simulated before Newton starts.
+WARMUP_PERIODS = 4
+
+
+@dataclass(frozen=True)
+class SampledOrbit:
+    """The periodic orbit of the sampled loop at one phase, with its lifted linearisation."""
+
+    phase: float
+    """Offset phi [s] of the window grid: t_k = phi + k dt."""
+    t: np.ndarray
+    """(N,) window instants of one period [s]."""
+    z: np.ndarray
+    """(N, n) the state at each instant: x, v, then the m previous positions."""
+    u: np.ndarray
+    """(N,) the held command of each window."""
+    A: np.ndarray
+    """(N, n, n) the Jacobian of each window's map."""
+    B: np.ndarray
+    """(N, n, 2) the Jacobian of each window's map in the errors of (xv_hat, v_hat)."""
+    multipliers: np.ndarray
+    """Eigenvalues of the lifted monodromy, largest modulus first."""
+    rate: float
+    """Exact rate -ln rho(M) / T [1/s] at this phase."""
+    residual: float
+    """|F^N(z*) - z*| of the fixed point found."""
+    notes: tuple[str, ...] = field(default=())
+    """What the model does not cover here: median ties, stiction, the switch's high-gain zone."""
+
+    @property
+    def amplitude(self) -> float:
+        """Half the peak-to-peak position over the period [m]."""
+        return 0.5 * float(self.z[:, 0].max() - self.z[:, 0].min())
+
+    @property
+    def center(self) -> float:
+        """Mid-range position of the orbit [m]."""
+        return 0.5 * float(self.z[:, 0].max() + self.z[:, 0].min())
+
+    def to_dict(self) -> dict[str, Any]:
+        """The orbit's summary (arrays left out).
+
+        Returns
+        -------
+        dict
+        """
+        return {"phase": self.phase, "rate": self.rate, "multipliers_abs": np.abs(self.multipliers).tolist(),
+                "amplitude": self.amplitude, "center": self.center, "residual": self.residual,
+                "notes": list(self.notes)}
+
+
+@dataclass(frozen=True)
+class SampledLoop:
+    """The sampled closed loop of a setup (window ``control.dt``, median of ``median`` windows).
+
+    Parameters
+    ----------
+    setup : Setup
+        Plant, orbit, gain, window and the law's switch.
+    median : int
+        Number of windows in the median (odd).
+    sharp_law : bool
+        Switch the law's constants by sign (True) instead of the tanh blend the generated
+        controller uses (False).
+    """
+
+    setup: Setup
+    """Plant, orbit, gain, window and switch."""
+    median: int = 3
+    """Windows in the median (odd)."""
+    sharp_law: bool = False
+    """Sign switch of the law's constants instead of the generated code's tanh blend."""
+
+    _law: SwitchedLaw = field(init=False, repr=False, compare=False)
+    _flow: WindowFlow = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.median, int) and self.median >= 1 and self.median % 2 == 1):
+            raise ConfigError(f"the median length must be an odd integer >= 1, got {self.median!r}")
+        object.__setattr__(self, "_law", SwitchedLaw(self.setup, sharp=self.sharp_law))
+        object.__setattr__(self, "_flow", WindowFlow(self.setup.plant))
+
+    @property
+    def n(self) -> int:
+        """State dimension m + 2."""
+        return self.median + 2
+
+    @property
+    def steps(self) -> int:
+        """Windows per orbit period, N = T / dt.
+
+        Raises
+        ------
+        CertificationError
+            When dt does not divide the period: the sampled loop is then not periodic.
+        """
+        T, dt = self.setup.orbit.period, self.setup.control.dt
+        N = round(T / dt)
+        if N < 1 or abs(N * dt - T) > PERIOD_TOL * T:
+            raise CertificationError(
+                f"the window dt = {dt} s does not divide the orbit's period T = {T:.9g} s "
+                f"(T / dt = {T / dt:.6f}): the sampled loop is not periodic, so it has no Floquet rate; "
+                f"choose dt = T / N, e.g. {T / max(N, 1):.9g} s")
+        return N
+
+    def step(self, t: float, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, list[str]]:
+        """One window of the loop: estimates, median, command, plant.
+
+        Parameters
+        ----------
+        t : float
+            The window instant t_k [s].
+        z : numpy.ndarray
+            (n,) the state at t_k.
+
+        Returns
+        -------
+        z_next : numpy.ndarray
+            State at t_k + dt.
+        A : numpy.ndarray
+            (n, n) Jacobian of the map.
+        B : numpy.ndarray
+            (n, 2) Jacobian in additive errors of (xv_hat, v_hat).
+        u : float
+            The command held over the window.
+        notes : list of str
+            Ties of the median, stiction, high-gain switch (empty when none).
+        """
+        m, n, dt = self.median, self.n, self.setup.control.dt
+        xs = [float(z[0])] + [float(v) for v in z[2:]]  # x_k, x_{k-1}, ..., x_{k-m}
+        q = [(xs[j] * xs[j] - xs[j + 1] * xs[j + 1]) / (2 * dt) for j in range(m)]
+        ell = [(xs[j] - xs[j + 1]) / dt for j in range(m)]
+        notes = []
+        oq = sorted(range(m), key=q.__getitem__)
+        ol = sorted(range(m), key=ell.__getitem__)
+        iq, il = oq[m // 2], ol[m // 2]
+        for name, w, o in (("x xdot", q, oq), ("xdot", ell, ol)):
+            scale = max(1e-12, max(abs(v) for v in w))
+            if any(w[o[j + 1]] - w[o[j]] <= TIE_TOL * scale for j in range(m - 1)):
+                notes.append(f"median tie in {name} at t = {t:.6f} s")
+        u, g = self._law(t, q[iq], ell[il])
+        if not self.sharp_law and self.setup.control.switch == "v_hat" \
+                and abs(self.setup.plant.beta * ell[il]) < HIGH_GAIN:
+            notes.append(f"v_hat = {ell[il]:.3g} m/s in the tanh switch's high-gain zone at t = {t:.6f} s")
+
+        def pos(j: int) -> int:  # index of x_{k-j} in z
+            return 0 if j == 0 else 1 + j
+
+        du = np.zeros(n)
+        du[pos(iq)] += g[0] * xs[iq] / dt
+        du[pos(iq + 1)] -= g[0] * xs[iq + 1] / dt
+        du[pos(il)] += g[1] / dt
+        du[pos(il + 1)] -= g[1] / dt
+        dud = np.array([g[0], g[1]])
+        u_max = self.setup.control.u_max
+        if u_max is not None and abs(u) > u_max:
+            u, du, dud = math.copysign(u_max, u), np.zeros(n), np.zeros(2)
+            notes.append(f"command saturated at t = {t:.6f} s")
+        if z[1] == 0.0:
+            raise CertificationError(f"the orbit starts a window at zero velocity (t = {t:.6f} s)")
+        x1, v1, Jw, info = self._flow(float(z[0]), float(z[1]), u, dt)
+        if info == "stuck":
+            notes.append(f"static friction holds the car in the window at t = {t:.6f} s")
+        z1 = np.empty(n)
+        z1[0], z1[1], z1[2] = x1, v1, z[0]
+        z1[3:] = z[2:-1]
+        A = np.zeros((n, n))
+        A[:2, 0] += Jw[:, 0]
+        A[:2, 1] += Jw[:, 1]
+        A[:2, :] += np.outer(Jw[:, 2], du)
+        A[2, 0] = 1.0
+        for j in range(3, n):
+            A[j, j - 1] = 1.0
+        B = np.zeros((n, 2))
+        B[:2, :] = np.outer(Jw[:, 2], dud)
+        return z1, A, B, u, notes
+
+    def _period_map(self, phase: float, z: np.ndarray, linearise: bool = True):
+        dt, N = self.setup.control.dt, self.steps
+        zs, As, Bs, us, notes = [], [], [], [], []
+        for k in range(N):
+            zs.append(z)
+            z, A, B, u, nt = self.step(phase + k * dt, z)
+            As.append(A)
+            Bs.append(B)
+            us.append(u)
+            notes += nt
+        return z, np.array(zs), np.array(As), np.array(Bs), np.array(us), notes
+
+    def initial_state(self, phase: float) -> np.ndarray:
+        """The paper's orbit x* = a sin(omega t) sampled at the grid: a starting guess.
+
+        Parameters
+        ----------
+        phase : float
+            Grid offset phi [s].
+
+        Returns
+        -------
+        numpy.ndarray
+        """
+        a, w, dt = self.setup.orbit.a, self.setup.orbit.omega, self.setup.control.dt
+        z = np.empty(self.n)
+        z[0], z[1] = a * math.sin(w * phase), a * w * math.cos(w * phase)
+        z[2:] = a * np.sin(w * (phase - dt * np.arange(1, self.median + 1)))
+        return z
+
+    def analyse(self, phase: float = 0.0, z0: np.ndarray | None = None) -> SampledOrbit:
+        """The loop's periodic orbit at a phase, its lifted monodromy and exact rate.
+
+        Parameters
+        ----------
+        phase : float
+            Grid offset phi [s] (t_k = phi + k dt).
+        z0 : numpy.ndarray, optional
+            Starting guess (default: the paper's orbit sampled at the grid).
+
+        Returns
+        -------
+        SampledOrbit
+
+        Raises
+        ------
+        CertificationError
+            When dt does not divide the period, or no periodic orbit is found (the loop
+            diverges or Newton does not converge).
+        """
+        z = self.initial_state(phase) if z0 is None else np.asarray(z0, float)
+        for _ in range(WARMUP_PERIODS if z0 is None else 0):
+            z = self._period_map(phase, z)[0]
+            if not np.all(np.isfinite(z)) or abs(z[0]) > 10:
+                raise CertificationError("the sampled loop diverges from the paper's orbit: no periodic orbit")
+        res = math.inf
+        for _ in range(NEWTON_STEPS):
+            zN, zs, As, Bs, us, notes = self._period_map(phase, z)
+            F = zN - z
+            res = float(np.max(np.abs(F)))
+            if res < NEWTON_TOL:
+                break
+            M = discrete_monodromy(list(As))
+            try:
+                z = z - np.linalg.solve(M - np.eye(self.n), F)
+            except np.linalg.LinAlgError as exc:
+                raise CertificationError(f"the orbit's Newton step is singular ({exc})") from exc
+        else:
+            if res > 1e-8:
+                raise CertificationError(f"no periodic orbit found at phase {phase}: residual {res:.3g}")
+        zN, zs, As, Bs, us, notes = self._period_map(phase, z)
+        M = discrete_monodromy(list(As))
+        mult = np.linalg.eigvals(M)
+        mult = mult[np.argsort(-np.abs(mult))]
+        rho = float(np.abs(mult[0]))
+        T = self.setup.orbit.period
+        rate = math.inf if rho == 0 else -math.log(rho) / T
+        dt = self.setup.control.dt
+        t = phase + dt * np.arange(self.steps)
+        return SampledOrbit(phase, t, zs, us, As, Bs, mult, rate, float(np.max(np.abs(zN - z))),
+                            tuple(dict.fromkeys(notes)))

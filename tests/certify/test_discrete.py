@@ -1,0 +1,53 @@
+"""Discrete periodic certificates: tight below the exact rate, refused above it, re-checked here."""
+
+import math
+
+import numpy as np
+import pytest
+
+from ebvs_cert.certify.discrete import discrete_certificate, discrete_rate, max_discrete_rate
+
+#: Fractions of the exact rate that must be certified / refused.
+BELOW, ABOVE = 0.97, 1.001
+
+
+def random_periodic(rng, n, N, scale):
+    A = [rng.normal(size=(n, n)) * scale for _ in range(N)]
+    rho = max(abs(np.linalg.eigvals(np.linalg.multi_dot(A[::-1]) if N > 1 else A[0])))
+    return [a / rho ** (1 / N) * rng.uniform(0.6, 0.98) for a in A]
+
+
+def independent_check(As, P, r):
+    """Smallest eigenvalue of P_k and of r^2 P_k - A_k^T P_{k+1} A_k, by numpy.linalg.eigvals."""
+    N = len(As)
+    lo = math.inf
+    for k in range(N):
+        R = r * r * P[k] - As[k].T @ P[(k + 1) % N] @ As[k]
+        lo = min(lo, np.linalg.eigvals(P[k]).real.min(), np.linalg.eigvals(0.5 * (R + R.T)).real.min())
+    return lo
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_certified_below_and_refused_above(seed):
+    rng = np.random.default_rng(seed)
+    n, N = int(rng.integers(2, 7)), int(rng.integers(1, 40))
+    As = random_periodic(rng, n, N, rng.uniform(0.3, 2.0))
+    dt = 0.01
+    exact = discrete_rate(As, dt)
+    c = max_discrete_rate(As, dt, exact)
+    assert c.certified and BELOW * exact <= c.alpha <= exact
+    assert independent_check(As, c.P, math.exp(-c.alpha * dt)) > 0
+    assert not discrete_certificate(As, dt, ABOVE * exact).certified
+
+
+def test_unstable_is_never_certified():
+    As = [np.array([[1.2, 0.0], [0.3, 0.5]])] * 3
+    c = max_discrete_rate(As, 1.0)
+    assert not c.certified and "not exponentially stable" in c.status
+
+
+def test_jordan_block_kappa_grows_towards_the_exact_rate():
+    As = [np.array([[0.9, 1.0], [0.0, 0.9]])]
+    exact = discrete_rate(As, 1.0)
+    kappas = [discrete_certificate(As, 1.0, f * exact).kappa for f in (0.5, 0.9, 0.99)]
+    assert kappas[0] < kappas[1] < kappas[2]
