@@ -22,7 +22,8 @@ certificate's kappa: ``lower <= exact <= upper``.
 Examples
 --------
 >>> from ebvs_cert.setup import paper_setup
->>> c = certify_sampled_loop(paper_setup().replace(control={"switch": "reference"}), phases=2, iss=False)
+>>> c = certify_sampled_loop(paper_setup().replace(control={"switch": "reference"}), phases=1, refine=False,
+...                          iss=False)
 >>> c.certified, c.certified_rate >= 0.97 * c.floquet_rate
 (True, True)
 """

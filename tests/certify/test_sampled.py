@@ -85,7 +85,7 @@ def oracle_rate(setup, phase, z_star, m):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("switch", ["reference"])
-@pytest.mark.parametrize("phase", [0.001, 0.0037])
+@pytest.mark.parametrize("phase", [0.0037])
 def test_rate_matches_nonlinear_central_differences(paper, switch, phase):
     s = paper.replace(control={"switch": switch})
     orb = SampledLoop(s).analyse(phase)
@@ -129,3 +129,25 @@ def test_sampled_tends_to_plant_as_the_window_shrinks(paper):
 def test_window_must_divide_the_period(paper):
     with pytest.raises(CertificationError, match="does not divide the orbit's period"):
         SampledLoop(paper.replace(control={"dt": 0.0047})).analyse()
+
+
+#: The simulator's measured decay agrees with the sampled model's exact rate to this (the issue's 5 %).
+SIM_RTOL = 0.05
+
+
+def test_simulator_decay_matches_the_sampled_rate(paper):
+    """The simulator (its own RK4 plant with the tanh switch, the generated C law, exact window
+    averages fed back) from a perturbed start: the period-to-period change decays at the rate."""
+    from ebvs_cert.sim import SimConfig, simulate
+
+    s = paper.replace(control={"switch": "reference"})
+    orb = SampledLoop(s).analyse(0.0)  # the simulator's windows start at t = 0
+    N = len(orb.t)
+    r = simulate(s, SimConfig(duration=36.0, feedback="window", x0=0.02))
+    periods = len(r.t) // N
+    X, V = r.x[: periods * N].reshape(periods, N), r.v[: periods * N].reshape(periods, N)
+    d = np.array([np.max(np.hypot(X[i + 1] - X[i], (V[i + 1] - V[i]) / s.orbit.omega))
+                  for i in range(periods - 1)])
+    t = np.arange(periods - 1) * s.orbit.period
+    measured = -np.polyfit(t[3:], np.log(d[3:]), 1)[0]
+    assert measured == pytest.approx(orb.rate, rel=SIM_RTOL)

@@ -58,7 +58,7 @@ def test_replay_commands_by_value(paper, recording, recorder, chunks):
     aq, al = recording.alphas
     want_u, want_t = [], []
     for k in range(len(counts)):
-        h = counts[max(0, k + 1 - cfg.median):k + 1]
+        h = counts[max(0, k + 1 - setup.control.median):k + 1]  # cfg.median None: the setup's
         mq, ml = (float(np.sort(h[:, j])[len(h) // 2]) for j in (0, 1))  # upper median while filling
         u = float(law((k + 1) * W * 1e-6, aq * mq, al * ml))
         want_u.append(min(max(u, -cfg.u_max), cfg.u_max))

@@ -166,7 +166,7 @@ def test_same_inputs_same_run_by_value(paper, short_run):
 def test_commands_from_counts_by_value(paper, short_run):
     """Each window's estimates are alpha times the median of the previous windows' counts, and
     its command the generated law on them, exactly (a gain or offset error shows here)."""
-    r, m = short_run, SimConfig().median
+    r, m = short_run, paper.control.median  # the median length is the setup's
     aq, al = r.alphas
     law = load(paper)
     xv = [0.0] + [aq * float(np.median(r.counts[max(0, k - m):k, 0])) for k in range(1, len(r.t))]
