@@ -1,6 +1,8 @@
 """Periodic Lyapunov certificates: soundness against Floquet, the paper's setup, bad solver output."""
 
+import fcntl
 import math
+import pickle
 
 import cvxpy as cp
 import numpy as np
@@ -117,19 +119,42 @@ CHUNK = SOUNDNESS_SYSTEMS // SOUNDNESS_CHUNKS
 MIN_CERTIFIED_SHARE = 0.8
 
 
-@pytest.fixture(scope="session")
-def sweep(random_trig_system):
-    """The seeded sequence of the 500 systems, with their Floquet analyses and the rate drawn above
-    alpha_star for the stable ones, drawn exactly as the single 500-system loop drew them (once per
-    worker process)."""
+def _draw_sweep(random_trig_system):
+    """(generator state before system k, its Floquet analysis, the rate drawn above alpha_star)."""
     rng = np.random.default_rng(SOUNDNESS_SEED)
     out = []
     for k in range(SOUNDNESS_SYSTEMS):
-        sys = random_trig_system(rng, 2 + k % 3)
-        fl = floquet(sys)
+        state = rng.bit_generator.state
+        fl = floquet(random_trig_system(rng, 2 + k % 3))
         above = fl.rate * (1.0 + rng.uniform(0.001, 0.2)) + 1e-6 if fl.stable else None
-        out.append((sys, fl, above))
+        out.append((state, fl, above))
     return out
+
+
+@pytest.fixture(scope="session")
+def sweep(random_trig_system, tmp_path_factory, worker_id):
+    """The seeded sequence of the 500 systems, with their Floquet analyses and the rate drawn above
+    alpha_star for the stable ones, drawn exactly as the single 500-system loop drew them. Under
+    pytest-xdist the first worker draws them and the others read its pickle (a file lock); each
+    system is rebuilt from the generator's state before it."""
+    if worker_id == "master":
+        drawn = _draw_sweep(random_trig_system)
+    else:
+        shared = tmp_path_factory.getbasetemp().parent / "soundness_sweep.pkl"
+        with open(str(shared) + ".lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if shared.is_file():
+                drawn = pickle.loads(shared.read_bytes())
+            else:
+                drawn = _draw_sweep(random_trig_system)
+                shared.write_bytes(pickle.dumps(drawn))
+
+    def system(k):
+        rng = np.random.default_rng()
+        rng.bit_generator.state = drawn[k][0]
+        return random_trig_system(rng, 2 + k % 3)
+
+    return [(system(k), fl, above) for k, (_, fl, above) in enumerate(drawn)]
 
 
 @pytest.mark.slow
