@@ -215,12 +215,6 @@ def _sampled_case(loop: SampledLoop, phase: float, iss: bool, z0: np.ndarray | N
     return orb, cert, (_iss(loop.setup, orb.A, orb.B, cert) if iss else None)
 
 
-def _shifted_start(orb: SampledOrbit, phase: float) -> np.ndarray:
-    """A starting guess at ``phase`` from an orbit at a nearby phase (its state at the
-    closest instant, which the next grid's first instant follows by less than dt)."""
-    return orb.z[0].copy()
-
-
 def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int = 3, refine: bool = True,
                          iss: bool = True, progress: Any = None) -> LoopCertificate:
     """Exact rate and certificate of the sampled loop, over the phase of the window grid.
@@ -253,7 +247,7 @@ def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int
     z0 = None
     for ph in grid:  # continuation: each phase starts from the previous phase's orbit
         results[ph] = _sampled_case(loop, ph, False, z0)
-        z0 = _shifted_start(results[ph][0], ph + dt / phases)
+        z0 = results[ph][0].z[0].copy()  # the next phase's first instant is less than dt later
         if progress:
             progress(f"phase {ph * 1e3:.3f} ms: rate {results[ph][0].rate:.5f}/s")
     if refine and phases > 1:
