@@ -1,22 +1,59 @@
-"""Certificates: periodic systems and Floquet, periodic P(t) by SDP, ISS radii, the paper's corollaries."""
+"""Certificates: periodic systems and Floquet, periodic P(t) by SDP, ISS radii, the paper's corollaries,
+and the certificates of the loop that runs (plant and sampled models).
 
-from .corollaries import (
-           ConstantPCertificate,
-           Corollary2Bound,
-           corollary1,
-           corollary2,
-           delta_dagger,
-           eta_dagger,
-)
-from .iss import IssResult, iss_radius
-from .ltv import FloquetResult, PeriodicSystem, floquet, kappa_star
-from .lyapunov import LyapunovCertificate, PeriodicLyapunovProblem, RateSearch, max_certified_rate
-from .maps import StabilityMap, plot_stability_map, stability_map
-from .orbit import SetupCertificate, certify_setup, orbit_system
-from .robust import box_certificate, certified_region_of_attraction, sampled_region_of_attraction
+The names load on first use, so that ``ebvs_cert.certify.loop_models`` (the default
+``certify``) starts without the SDP stack.
+"""
 
-__all__ = ["ConstantPCertificate", "Corollary2Bound", "corollary1", "corollary2", "delta_dagger", "eta_dagger",
-           "IssResult", "iss_radius", "FloquetResult", "PeriodicSystem", "floquet", "kappa_star",
-           "LyapunovCertificate", "PeriodicLyapunovProblem", "RateSearch", "max_certified_rate", "StabilityMap",
-           "plot_stability_map", "stability_map", "SetupCertificate", "certify_setup", "orbit_system",
-           "box_certificate", "certified_region_of_attraction", "sampled_region_of_attraction"]
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+#: name -> module of this package that defines it.
+_LAZY = {
+    **dict.fromkeys(("ConstantPCertificate", "Corollary2Bound", "corollary1", "corollary2", "delta_dagger",
+                     "eta_dagger"), "corollaries"),
+    **dict.fromkeys(("IssResult", "iss_radius"), "iss"),
+    **dict.fromkeys(("FloquetResult", "PeriodicSystem", "floquet", "kappa_star"), "ltv"),
+    **dict.fromkeys(("LyapunovCertificate", "PeriodicLyapunovProblem", "RateSearch", "max_certified_rate"),
+                    "lyapunov"),
+    **dict.fromkeys(("StabilityMap", "plot_stability_map", "stability_map"), "maps"),
+    **dict.fromkeys(("SetupCertificate", "certify_setup", "orbit_system"), "orbit"),
+    **dict.fromkeys(("box_certificate", "certified_region_of_attraction", "sampled_region_of_attraction"),
+                    "robust"),
+    **dict.fromkeys(("LoopCertificate", "certify_plant_loop", "certify_sampled_loop"), "loop_models"),
+}
+
+__all__ = list(_LAZY)
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .corollaries import (  # noqa: F401
+        ConstantPCertificate,
+        Corollary2Bound,
+        corollary1,
+        corollary2,
+        delta_dagger,
+        eta_dagger,  # noqa: F401
+    )
+    from .iss import IssResult, iss_radius  # noqa: F401
+    from .loop_models import LoopCertificate, certify_plant_loop, certify_sampled_loop  # noqa: F401
+    from .ltv import FloquetResult, PeriodicSystem, floquet, kappa_star  # noqa: F401
+    from .lyapunov import LyapunovCertificate, PeriodicLyapunovProblem, RateSearch, max_certified_rate  # noqa: F401
+    from .maps import StabilityMap, plot_stability_map, stability_map  # noqa: F401
+    from .orbit import SetupCertificate, certify_setup, orbit_system  # noqa: F401
+    from .robust import box_certificate, certified_region_of_attraction, sampled_region_of_attraction  # noqa: F401

@@ -31,7 +31,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 
 from ..exceptions import CertificationError, ConfigError
 
@@ -204,7 +203,7 @@ def discrete_certificate(As: Sequence[np.ndarray], dt: float, alpha: float, Q: n
         W += Phi.T @ Q @ Phi
         Phi = A @ Phi
     try:
-        P0 = scipy.linalg.solve_discrete_lyapunov(M.T, W)
+        P0 = _solve_stein(M.T, W)
     except (np.linalg.LinAlgError, ValueError) as exc:
         return fail(f"the discrete Lyapunov equation could not be solved ({exc})")
     N = len(As)
@@ -228,6 +227,15 @@ def discrete_certificate(As: Sequence[np.ndarray], dt: float, alpha: float, Q: n
     return DiscreteCertificate(True, alpha, dt, P, margin, kappa,
                                f"certified: rate {alpha:.6g}/s proved at all {N} steps of the period "
                                f"(verified margin {margin:.2g}, kappa {kappa:.4g})")
+
+
+def _solve_stein(a: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """X with a X a^T - X + q = 0 (the discrete Lyapunov equation), by the Kronecker form
+    (I - a (x) a) vec X = vec q: what scipy's ``solve_discrete_lyapunov`` does for small n,
+    without its import."""
+    n = a.shape[0]
+    x = np.linalg.solve(np.eye(n * n) - np.kron(a, a), q.reshape(-1))
+    return x.reshape(n, n)
 
 
 def max_discrete_rate(As: Sequence[np.ndarray], dt: float, exact: float | None = None,

@@ -32,7 +32,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import scipy.integrate
 
 from ..exceptions import CertificationError
 from ..model.loop import closed_loop_field
@@ -188,6 +187,8 @@ class PlantLoop:
         samples : list of (float, numpy.ndarray, numpy.ndarray)
             (t, Phi(t, 0), y(t)) on the grid.
         """
+        from scipy.integrate import solve_ivp  # imported here: the sampled model's start stays fast
+
         T = self.setup.orbit.period
         times = list(np.linspace(0, T, grid + 1)[1:]) if grid else []
         w = np.concatenate([np.asarray(y0, float), np.eye(2).ravel()])
@@ -199,7 +200,7 @@ class PlantLoop:
             while t < t_stop - 1e-15:
                 teval = sorted({s for s in times if t < s <= t_stop} | {t_stop})
                 if not self.sharp:
-                    sol = scipy.integrate.solve_ivp(self._rhs(None), (t, t_stop), w, method="Radau", rtol=RTOL,
+                    sol = solve_ivp(self._rhs(None), (t, t_stop), w, method="Radau", rtol=RTOL,
                                                     atol=ATOL, t_eval=teval)
                     if not sol.success:
                         raise CertificationError(f"integration failed: {sol.message}")
@@ -208,7 +209,7 @@ class PlantLoop:
                     break
                 fwd = w[1] > 0
                 ev = _Crossing(-1 if fwd else 1)
-                sol = scipy.integrate.solve_ivp(self._rhs(fwd), (t, t_stop), w, method="DOP853", rtol=RTOL,
+                sol = solve_ivp(self._rhs(fwd), (t, t_stop), w, method="DOP853", rtol=RTOL,
                                                 atol=ATOL, events=ev, t_eval=teval)
                 if not sol.success:
                     raise CertificationError(f"integration failed: {sol.message}")

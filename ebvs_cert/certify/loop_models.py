@@ -35,26 +35,34 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+import numba
 import numpy as np
-import scipy.optimize
 
-from ..exceptions import CertificationError
+from ..exceptions import CertificationError, ConfigError
+from ..model.estimator import estimator_bounds
+from ..model.profile import MotionEnvelope
 from ..setup import Setup
 from .discrete import DiscreteCertificate, max_discrete_rate
 from .hybrid import PlantLoop
 from .sampled import SampledLoop, SampledOrbit
 
 __all__ = ["LoopCertificate", "certify_plant_loop", "certify_sampled_loop", "discrete_peak_gain",
-           "PeakGain", "DEFAULT_PHASES", "PLANT_GRID"]
+           "window_error_bounds", "PeakGain", "DEFAULT_PHASES", "PLANT_GRID", "ERROR_BOUNDS"]
 
 #: Phases of the window grid computed by default (equally spaced in [0, dt)).
 DEFAULT_PHASES = 8
 #: Instants per period of the plant model's lifting.
 PLANT_GRID = 240
-#: Relative size of the past's remainder at which the worst-case sums stop.
-TAIL_TOL = 1e-5
+#: The worst-case sums stop when the bound on the rest is below this fraction of the sum.
+TAIL_TOL = 1e-3
 #: Directions of the state plane for the worst case of ||(x, v)||.
 DIRECTIONS = 8
+#: Factor on the orbit's position range, speed and acceleration for Theorem 1's envelope.
+ENVELOPE_MARGIN = 1.25
+#: Where the sampled model's ISS error bound comes from.
+ERROR_BOUNDS = ("setup", "theorem1")
+#: Evaluations of the golden-section refinement of the worst phase.
+REFINE_STEPS = 8
 #: At most this many past periods are summed exactly.
 MAX_PERIODS = 2000
 
@@ -108,49 +116,97 @@ def discrete_peak_gain(A: np.ndarray, B: np.ndarray, d: np.ndarray, kappa: float
     PeakGain
     """
     N, n, _ = A.shape
+    A = np.ascontiguousarray(A, dtype=float)
+    B = np.ascontiguousarray(B, dtype=float)
     d = np.asarray(d, float)
+    angles = np.pi * np.arange(directions) / directions
+    C = np.zeros((directions + 1, n))
+    C[:directions, 0], C[:directions, 1] = np.cos(angles), np.sin(angles)
+    C[directions, 0] = 1.0
+    total, tail, periods = _peak_sums(A, B, d, C, TAIL_TOL, MAX_PERIODS)
+    if not np.all(np.isfinite(tail)):  # a monodromy whose powers did not fall: the certificate's bound
+        bmax = float(max(np.abs(B[j]).sum(1).max() for j in range(N))) * float(d.sum())
+        rest = kappa * r ** (periods * N) / (1 - r) * bmax * math.sqrt(n) if r < 1 else math.inf
+        tail = np.where(np.isfinite(tail), tail, rest)
+    pos, st = float(total[:, directions].max()), float(total[:, :directions].max())
+    pos_up = float((total + tail)[:, directions].max())
+    st_up = float((total / math.cos(math.pi / (2 * directions)) + tail)[:, :directions].max())
+    return PeakGain(pos, pos_up, st, st_up, int(periods))
+
+
+@numba.njit(cache=True)
+def _peak_sums(A, B, d, C, tail_tol, max_periods):  # pragma: no cover - compiled
+    """Worst-case sums over the past, per step k of the period and row c of C.
+
+    sum_s |c^T Phi(k, k - s) B| d, period by period (w_P = c^T M_k^P, M_k = Phi(k, k - N)),
+    until the bound on the rest, F_k ||w_P|| S_k, falls below tail_tol times the sum:
+    F_k = sum_j,q ||G[k, j, :, q]|| d_q bounds one period's sum for a unit w, and
+    S_k = sum_{q < Q} ||M_k^q||_F / (1 - ||M_k^Q||_F) bounds sum_q ||M_k^q|| once
+    ||M_k^Q||_F <= 1/2 (inf when that is not reached). Returns (sums, rest bounds, the
+    fewest periods summed).
+    """
+    N, n, _ = A.shape
+    p = B.shape[2]
+    D = C.shape[0]
     # G[k, j]: the response at step k to the input of step k - N + j (the last period before k)
-    G = np.zeros((N, N, n, B.shape[2]))
+    G = np.zeros((N, N, n, p))
     Phi = np.eye(n)
     for s in range(N):
         j = (N - 1 - s) % N
         G[0, N - 1 - s] = Phi @ B[j]
         Phi = Phi @ A[j]
     for k in range(1, N):
-        G[k, :-1] = np.einsum("ab,jbp->jap", A[k - 1], G[k - 1, 1:])
-        G[k, -1] = B[k - 1]
-    Ms = np.array([_monodromy_at(A, k) for k in range(N)])  # Phi(k, k - N)
-    angles = np.pi * np.arange(directions) / directions
-    C = np.zeros((directions + 1, n))
-    C[:directions, 0], C[:directions, 1] = np.cos(angles), np.sin(angles)
-    C[directions, 0] = 1.0
-    W = np.repeat(C[None], N, 0)  # (N, D + 1, n): c^T Phi(k, k - p N)
-    total = np.zeros((N, directions + 1))
-    bmax = float(max(np.abs(B[j]).sum(1).max() for j in range(N))) * float(d.sum())
-    p_in = B.shape[2]
-    Gt = np.ascontiguousarray(G.transpose(0, 2, 1, 3).reshape(N, n, N * p_in))  # batched-matmul layout
-    dw = np.tile(d, N)
-    periods = 0
-    while True:
-        total += np.abs(W @ Gt) @ dw
-        W = W @ Ms
-        periods += 1
-        if float(np.max(np.linalg.norm(W, axis=2))) < TAIL_TOL or periods >= MAX_PERIODS:
-            break
-    # remainder: sum over s >= periods N of kappa r^s max_j ||B_j d|| (||c|| = 1)
-    tail = kappa * r ** (periods * N) / (1 - r) * bmax * math.sqrt(n) if r < 1 else math.inf
-    pos = float(total[:, directions].max())
-    st = float(total[:, :directions].max())
-    return PeakGain(pos, pos + tail, st, st / math.cos(math.pi / (2 * directions)) + tail, periods)
-
-
-def _monodromy_at(A: np.ndarray, k: int) -> np.ndarray:
-    """Phi(k, k - N) = A_{k-1} ... A_{k-N} of the periodic sequence."""
-    N, n, _ = A.shape
-    M = np.eye(n)
-    for s in range(N):
-        M = A[(k + s) % N] @ M  # A_k ... equals A_{k-N} ... by periodicity
-    return M
+        for j in range(N - 1):
+            G[k, j] = A[k - 1] @ G[k - 1, j + 1]
+        G[k, N - 1] = B[k - 1]
+    total = np.zeros((N, D))
+    tail = np.zeros((N, D))
+    periods = max_periods
+    dw = np.empty(N * p)
+    for j in range(N):
+        dw[j * p:(j + 1) * p] = d
+    for k in range(N):
+        M = np.eye(n)  # Phi(k, k - N) = A_{k-1} ... A_{k-N}
+        for s in range(N):
+            M = A[(k + s) % N] @ M
+        Gk = np.empty((n, N * p))  # columns: the responses of one period's inputs
+        for j in range(N):
+            for q in range(p):
+                Gk[:, j * p + q] = G[k, j, :, q]
+        F = 0.0
+        for col in range(N * p):
+            F += math.sqrt(np.sum(Gk[:, col] ** 2)) * dw[col]
+        S, Mq, Q = 0.0, np.eye(n), 0
+        while Q < 100 * max_periods:
+            nq = math.sqrt(np.sum(Mq * Mq))
+            if nq <= 0.5 and Q > 0:
+                S = S / (1.0 - nq)
+                break
+            S += nq
+            Mq = Mq @ M
+            Q += 1
+        else:
+            S = math.inf
+        W = C.copy()
+        done = np.zeros(D, np.bool_)
+        it = 0
+        while True:
+            R = np.abs(W @ Gk) @ dw
+            it += 1
+            W = W @ M
+            all_done = True
+            for c in range(D):
+                if not done[c]:
+                    total[k, c] += R[c]
+                    tail[k, c] = F * math.sqrt(np.sum(W[c] ** 2)) * S
+                    if tail[k, c] <= tail_tol * total[k, c] or it >= max_periods:
+                        done[c] = True
+                        periods = min(periods, it)
+                    else:
+                        all_done = False
+            if all_done:
+                break
+    return total, tail, periods
 
 
 @dataclass(frozen=True)
@@ -202,9 +258,92 @@ def _iss(setup: Setup, A: np.ndarray, B: np.ndarray, cert: DiscreteCertificate) 
     d = np.array([env.eps_q, env.eps_l])
     r = math.exp(-cert.alpha * cert.dt)
     g = discrete_peak_gain(A, B, d, cert.kappa, r)
-    return {"error_bound": {"eps_q": env.eps_q, "eps_l": env.eps_l}, **g.to_dict(),
+    return {"error_bound": {"eps_q": env.eps_q, "eps_l": env.eps_l, "source": "setup.iss"}, **g.to_dict(),
             "note": "per-window errors of (xv_hat, v_hat) bounded by setup.iss; the exact worst case "
-                    "is attained by bang-bang errors, the upper bound adds the certified remainder"}
+                    "is attained by bang-bang errors, the upper bound adds the bound on the rest"}
+
+
+def window_error_bounds(setup: Setup, orb: SampledOrbit, margin: float = ENVELOPE_MARGIN) -> dict[str, Any]:
+    """Theorem 1's bound per window and the count quantisation, over the sampled orbit's motion.
+
+    The net count of a window is sum_p (Delta L_p - Delta rho_p) / C: Theorem 1 bounds the
+    first part against the isolated quantity (``bound(dt)`` counts: L_time dt^2 + L_space dt),
+    and the residuals rho_p (|rho_p| < C per pixel) give the quantisation, a difference
+    R_{k-1} - R_k of one bounded sequence |R_k| <= sum |w| (counts).
+
+    Parameters
+    ----------
+    setup : Setup
+        Camera, patterns, kernels and window.
+    orb : SampledOrbit
+        The orbit whose motion (times ``margin``) the bounds hold for.
+    margin : float
+        Factor on the orbit's position range, speed and acceleration.
+
+    Returns
+    -------
+    dict
+        ``eps_q``, ``eps_l`` (Theorem 1, estimate units per window), ``counts_q``, ``counts_l``
+        (the bound on R), ``per_count_q``, ``per_count_l`` (estimate per count) and the envelope.
+    """
+    dt, pl = setup.control.dt, setup.plant
+    x, v = orb.z[:, 0], orb.z[:, 1]
+    fwd = v > 0
+    acc = np.where(fwd, -pl.p1_fwd * v + pl.p2_fwd * orb.u - pl.p3_fwd, -pl.p1_bwd * v + pl.p2_bwd * orb.u - pl.p3_bwd)
+    half = 0.5 * float(x.max() - x.min())
+    mid = 0.5 * float(x.max() + x.min())
+    env = MotionEnvelope(mid - margin * half, mid + margin * half, margin * float(np.abs(v).max()),
+                         margin * float(np.abs(acc).max()))
+    out: dict[str, Any] = {"envelope": {"x_min": env.x_min, "x_max": env.x_max, "v_max": env.v_max,
+                                        "a_max": env.a_max, "margin": margin}}
+    for key, pattern, kernel in (("q", setup.pattern_q, setup.kernel_q), ("l", setup.pattern_l, setup.kernel_l)):
+        b = estimator_bounds(pattern, kernel, setup.camera, env, dt)
+        per = 1.0 / (abs(b.constant) * dt)
+        out[f"eps_{key}"] = b.bound(dt) * per
+        out[f"counts_{key}"] = float(np.abs(kernel.weight_array()).sum())
+        out[f"per_count_{key}"] = per
+    return out
+
+
+def _with_quantisation(A: np.ndarray, B: np.ndarray, sel: np.ndarray, cq: float, cl: float
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """The lifted system with the quantisation sequences R^q, R^l as inputs.
+
+    State (z_k, R^q_{k-1..k-m}, R^l_{k-1..k-m}), inputs (theta_q, theta_l, R^q_k, R^l_k): the error
+    fed back at step k is theta + c (R_{k-i-1} - R_{k-i}) for the window i the median selected.
+    """
+    N, n, _ = A.shape
+    m = n - 2
+    n2 = n + 2 * m
+    A2 = np.zeros((N, n2, n2))
+    B2 = np.zeros((N, n2, 4))
+    for k in range(N):
+        A2[k, :n, :n] = A[k]
+        B2[k, :n, 0], B2[k, :n, 1] = B[k, :, 0], B[k, :, 1]
+        for col, c, base in ((0, cq, n), (1, cl, n + m)):
+            i = int(sel[k, col])
+            for lag, sign in ((i + 1, 1.0), (i, -1.0)):  # c (R_{k-i-1} - R_{k-i})
+                if lag == 0:
+                    B2[k, :n, 2 + col] += sign * c * B[k, :, col]
+                else:
+                    A2[k, :n, base + lag - 1] += sign * c * B[k, :, col]
+            B2[k, base, 2 + col] = 1.0  # the register takes R_k
+            for j in range(1, m):
+                A2[k, base + j, base + j - 1] = 1.0
+    return A2, B2
+
+
+def _iss_theorem1(setup: Setup, orb: SampledOrbit, cert: DiscreteCertificate) -> dict[str, Any] | None:
+    if not cert.certified or orb.selected is None:
+        return None
+    w = window_error_bounds(setup, orb)
+    A2, B2 = _with_quantisation(orb.A, orb.B, orb.selected, w["per_count_q"], w["per_count_l"])
+    d = np.array([w["eps_q"], w["eps_l"], w["counts_q"], w["counts_l"]])
+    g = discrete_peak_gain(A2, B2, d, math.inf, math.exp(-cert.alpha * cert.dt))
+    return {"error_bound": {**w, "source": "theorem1+quantisation"}, **g.to_dict(),
+            "note": "Theorem 1's bound per window over the orbit's envelope (x margin) plus the count "
+                    "quantisation as the difference of one bounded residual sequence; lower: attained by "
+                    "bang-bang errors and residuals, upper: plus the bound on the rest"}
 
 
 def _sampled_case(loop: SampledLoop, phase: float, iss: bool, z0: np.ndarray | None = None
@@ -215,8 +354,26 @@ def _sampled_case(loop: SampledLoop, phase: float, iss: bool, z0: np.ndarray | N
     return orb, cert, (_iss(loop.setup, orb.A, orb.B, cert) if iss else None)
 
 
-def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int = 3, refine: bool = True,
-                         iss: bool = True, progress: Any = None) -> LoopCertificate:
+def _golden_min(f: Any, lo: float, hi: float, steps: int) -> float:
+    """Golden-section search for a minimum of f on [lo, hi] in ``steps`` evaluations."""
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = lo, hi
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = f(c), f(d)
+    for _ in range(max(steps - 2, 0)):
+        if fc <= fd:
+            b, d, fd = d, c, fc
+            c = b - g * (b - a)
+            fc = f(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + g * (b - a)
+            fd = f(d)
+    return c if fc <= fd else d
+
+
+def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int | None = None, refine: bool = True,
+                         iss: bool = True, progress: Any = None, error_bound: str = "setup") -> LoopCertificate:
     """Exact rate and certificate of the sampled loop, over the phase of the window grid.
 
     Parameters
@@ -225,21 +382,32 @@ def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int
         The loop (window ``control.dt``, ``control.switch``, plant, orbit, gain).
     phases : int
         Equally spaced phases of the grid in [0, dt) to compute.
-    median : int
-        Windows in the median.
+    median : int, optional
+        Windows in the median; ``setup.control.median`` by default.
     refine : bool
         Refine the worst phase by a bounded scalar search between its grid neighbours.
     iss : bool
         Also compute the worst-case radii at the worst phase.
     progress : callable, optional
         Called with a short text after each phase.
+    error_bound : str
+        The per-window error bound of the radii: ``setup`` (``setup.iss``'s eps_q, eps_l, e.g.
+        measured by ``calibrate``) or ``theorem1`` (Theorem 1 over the orbit's envelope plus the
+        count quantisation, :func:`window_error_bounds`).
 
     Returns
     -------
     LoopCertificate
+
+    Raises
+    ------
+    ConfigError
+        If ``error_bound`` is unknown.
     """
+    if error_bound not in ERROR_BOUNDS:
+        raise ConfigError(f"error_bound must be one of {ERROR_BOUNDS}, got {error_bound!r}")
     t0 = time.perf_counter()
-    loop = SampledLoop(setup, median=median)
+    loop = SampledLoop(setup, median=setup.control.median if median is None else median)
     _ = loop.steps  # raises when dt does not divide the period
     dt = setup.control.dt
     grid = [dt * i / phases for i in range(phases)]
@@ -253,9 +421,7 @@ def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int
     if refine and phases > 1:
         worst = min(grid, key=lambda p: results[p][0].rate)
         lo, hi = worst - dt / phases, worst + dt / phases
-        opt = scipy.optimize.minimize_scalar(lambda p: loop.analyse(p % dt).rate, bounds=(lo, hi),
-                                             method="bounded", options={"xatol": dt / phases / 20, "maxiter": 8})
-        ph = float(opt.x) % dt
+        ph = _golden_min(lambda p: loop.analyse(p % dt).rate, lo, hi, REFINE_STEPS) % dt
         if ph not in results:
             results[ph] = _sampled_case(loop, ph, False)
     worst_phase = min(results, key=lambda p: results[p][0].rate)
@@ -264,7 +430,13 @@ def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int
     if iss:
         t1 = time.perf_counter()
         orb, cert, _ = results[worst_phase]
-        iss_out = _iss(setup, orb.A, orb.B, cert)
+        if error_bound == "theorem1":
+            iss_out = _iss_theorem1(setup, orb, cert)
+        else:
+            iss_out = _iss(setup, orb.A, orb.B, cert)
+        if iss_out is not None:
+            iss_out["phase"] = worst_phase
+            iss_out["note"] += "; at the phase of the worst rate"
         sec["iss"] = time.perf_counter() - t1
     cases, notes = [], []
     for ph in sorted(results):

@@ -220,7 +220,7 @@ class SetupCertificate:
 
 
 def certify_setup(setup: Setup, degree: int | None = None, iss: bool = True,
-                  iss_degree: int = 2, model: str = "paper", phases: int = DEFAULT_PHASES
+                  iss_degree: int = 2, model: str = "sampled", phases: int = DEFAULT_PHASES
                   ) -> SetupCertificate | LoopCertificate:
     """Floquet, the largest certified rate, kappa at the paper's rate and the ISS radii.
 
@@ -229,7 +229,7 @@ def certify_setup(setup: Setup, degree: int | None = None, iss: bool = True,
     setup : Setup
         The setup whose orbit is certified.
     model : str
-        ``paper`` (the paper's linearisation A(t), forward constants: Corollaries 1-2 and the
+        ``sampled`` (the default), ``paper`` (the paper's linearisation A(t), forward constants: Corollaries 1-2 and the
         periodic P(t) by SDP), ``plant`` (the continuous loop on the switched plant, saltation
         jumps at the reversals) or ``sampled`` (the loop as it runs: window averages, the
         median of ``setup.control.median`` windows, the held command, over the grid's phase).
@@ -253,20 +253,23 @@ def certify_setup(setup: Setup, degree: int | None = None, iss: bool = True,
     Raises
     ------
     ConfigError
-        If an SDP of the requested degree is too large to solve here (checked before
-        any solve).
+        If the model is unknown, a degree is given for a model other than ``paper``, or an SDP
+        of the requested degree is too large to solve here (checked before any solve).
 
     Notes
     -----
-    ``cert = certify_setup(paper_setup(), iss=False)`` takes a few seconds; then
+    ``cert = certify_setup(paper_setup(), iss=False, model="paper")`` takes a few seconds; then
     ``cert.P(t)`` is the certified P at t seconds and ``cert.to_dict()`` the JSON report.
     """
     if model not in LOOP_MODELS:
         raise ConfigError(f"model must be one of {LOOP_MODELS}, got {model!r}")
+    if model != "paper" and degree is not None:
+        raise ConfigError(f"degree is the paper model's (the degree of P(t)); model {model!r} certifies a "
+                          "lifted discrete system: drop degree or use model='paper'")
     if model == "plant":
         return certify_plant_loop(setup, iss=iss)
     if model == "sampled":
-        return certify_sampled_loop(setup, phases=phases, median=setup.control.median, iss=iss)
+        return certify_sampled_loop(setup, phases=phases, iss=iss)
     degree = DEFAULT_DEGREE if degree is None else degree
     sec: dict[str, float] = {}
     t0 = time.perf_counter()

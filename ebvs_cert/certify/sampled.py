@@ -37,6 +37,7 @@ from ..exceptions import CertificationError, ConfigError
 from ..model.loop import SwitchedLaw, WindowFlow
 from ..setup import Setup
 from .discrete import discrete_monodromy
+from .sampled_kernel import HIGH_GAIN_ZONE, SATURATED, STUCK, TIE_L, TIE_Q, ZERO_VELOCITY, period_map
 
 __all__ = ["SampledLoop", "SampledOrbit", "PERIOD_TOL"]
 
@@ -77,6 +78,8 @@ class SampledOrbit:
     """|F^N(z*) - z*| of the fixed point found."""
     notes: tuple[str, ...] = field(default=())
     """What the model does not cover here: median ties, stiction, the switch's high-gain zone."""
+    selected: np.ndarray | None = field(default=None, repr=False)
+    """(N, 2) the windows the medians of x xdot and xdot selected at each instant (0: the newest)."""
 
     @property
     def amplitude(self) -> float:
@@ -192,7 +195,7 @@ class SampledLoop:
         u, g = self._law(t, q[iq], ell[il])
         if not self.sharp_law and self.setup.control.switch == "v_hat" \
                 and abs(self.setup.plant.beta * ell[il]) < HIGH_GAIN:
-            notes.append(f"v_hat = {ell[il]:.3g} m/s in the tanh switch's high-gain zone at t = {t:.6f} s")
+            notes.append(f"v_hat in the tanh switch's high-gain zone (|beta v_hat| < {HIGH_GAIN:g}) at t = {t:.6f} s")
 
         def pos(j: int) -> int:  # index of x_{k-j} in z
             return 0 if j == 0 else 1 + j
@@ -226,17 +229,34 @@ class SampledLoop:
         B[:2, :] = np.outer(Jw[:, 2], dud)
         return z1, A, B, u, notes
 
-    def _period_map(self, phase: float, z: np.ndarray, linearise: bool = True):
-        dt, N = self.setup.control.dt, self.steps
-        zs, As, Bs, us, notes = [], [], [], [], []
-        for k in range(N):
-            zs.append(z)
-            z, A, B, u, nt = self.step(phase + k * dt, z)
-            As.append(A)
-            Bs.append(B)
-            us.append(u)
-            notes += nt
-        return z, np.array(zs), np.array(As), np.array(Bs), np.array(us), notes
+    def _period_map(self, phase: float, z: np.ndarray):
+        """The N windows of one period from z at t_0 = phase (the compiled step)."""
+        st, c, pl = self.setup, self.setup.control, self.setup.plant
+        pf = np.array([pl.p1_fwd, pl.p2_fwd, pl.p3_fwd])
+        pb = np.array([pl.p1_bwd, pl.p2_bwd, pl.p3_bwd])
+        zN, zs, As, Bs, us, flags, sel = period_map(
+            float(phase), np.asarray(z, float), self.steps, c.dt, self.median, pf, pb, st.orbit.a, st.orbit.omega,
+            c.K, pl.beta, c.switch == "reference", self.sharp_law, -1.0 if c.u_max is None else c.u_max,
+            TIE_TOL, HIGH_GAIN)
+        t = phase + c.dt * np.arange(len(flags))
+        bad = np.flatnonzero(flags & ZERO_VELOCITY)
+        if bad.size:
+            raise CertificationError(f"the orbit starts a window at zero velocity (t = {t[bad[0]]:.6f} s)")
+        notes = []
+        for k in np.flatnonzero(flags):
+            f, tk = int(flags[k]), float(t[k])
+            if f & TIE_Q:
+                notes.append(f"median tie in x xdot at t = {tk:.6f} s")
+            if f & TIE_L:
+                notes.append(f"median tie in xdot at t = {tk:.6f} s")
+            if f & HIGH_GAIN_ZONE:
+                notes.append(f"v_hat in the tanh switch's high-gain zone (|beta v_hat| < {HIGH_GAIN:g}) "
+                             f"at t = {tk:.6f} s")
+            if f & SATURATED:
+                notes.append(f"command saturated at t = {tk:.6f} s")
+            if f & STUCK:
+                notes.append(f"static friction holds the car in the window at t = {tk:.6f} s")
+        return zN, zs, As, Bs, us, notes, sel
 
     def initial_state(self, phase: float) -> np.ndarray:
         """The paper's orbit x* = a sin(omega t) sampled at the grid: a starting guess.
@@ -283,7 +303,7 @@ class SampledLoop:
                 raise CertificationError("the sampled loop diverges from the paper's orbit: no periodic orbit")
         res = math.inf
         for _ in range(NEWTON_STEPS):
-            zN, zs, As, Bs, us, notes = self._period_map(phase, z)
+            zN, zs, As, Bs, us, notes, sel = self._period_map(phase, z)
             F = zN - z
             res = float(np.max(np.abs(F)))
             if res < NEWTON_TOL:
@@ -296,7 +316,7 @@ class SampledLoop:
         else:
             if res > 1e-8:
                 raise CertificationError(f"no periodic orbit found at phase {phase}: residual {res:.3g}")
-        zN, zs, As, Bs, us, notes = self._period_map(phase, z)
+        zN, zs, As, Bs, us, notes, sel = self._period_map(phase, z)
         M = discrete_monodromy(list(As))
         mult = np.linalg.eigvals(M)
         mult = mult[np.argsort(-np.abs(mult))]
@@ -306,4 +326,4 @@ class SampledLoop:
         dt = self.setup.control.dt
         t = phase + dt * np.arange(self.steps)
         return SampledOrbit(phase, t, zs, us, As, Bs, mult, rate, float(np.max(np.abs(zN - z))),
-                            tuple(dict.fromkeys(notes)))
+                            tuple(dict.fromkeys(notes)), sel)

@@ -18,6 +18,7 @@ from ..certify.pipeline import certify_ltv, check_sdp_degree
 from ..certify.robust import box_certificate, certified_region_of_attraction, sampled_region_of_attraction
 from ..exceptions import CertificationError
 from .common import check_figure_path, load_cli_setup, not_certified, print_json, print_table, progress
+from .loops import certify_loop, cmd_certify_loop, loop_report
 
 __all__ = ["cmd_certify", "cmd_certify_ltv", "cmd_stability_map", "cmd_robust", "print_certificate_table"]
 
@@ -37,23 +38,14 @@ def cmd_certify(args: argparse.Namespace) -> int:
     """
     setup = load_cli_setup(args)
     model = getattr(args, "model", "paper")
-    if model != "paper":
-        steps = f"certify --model {model}: orbit, lifted monodromy, certificate" + (
-            "" if args.no_iss else ", worst-case radii")
-        with progress(steps, enabled=not args.json):
-            loop = certify_setup(setup, iss=not args.no_iss, model=model, phases=args.phases)
-        lout = loop.to_dict()
-        lout["setup"] = {"a": setup.orbit.a, "omega": setup.orbit.omega, "K": setup.control.K,
-                         "dt": setup.control.dt, "median": setup.control.median, "switch": setup.control.switch}
-        if args.json:
-            print_json(lout)
-        else:
-            print_loop_table(lout)
-        return 0 if loop.certified else not_certified(lout["status"])
+    if model in ("plant", "sampled"):
+        return cmd_certify_loop(args)
+    if model == "all":
+        return _certify_all(setup, args)
     check_sdp_degree(orbit_system(setup, fast=True), args.degree)
     steps = f"certify: Floquet, SDP of degree {args.degree}" + ("" if args.no_iss else ", ISS radii")
     with progress(steps, enabled=not args.json):
-        res = certify_setup(setup, degree=args.degree, iss=not args.no_iss)
+        res = certify_setup(setup, degree=args.degree, iss=not args.no_iss, model="paper")
     out = res.to_dict()
     out["setup"] = {"p1": setup.plant.p1_fwd, "a": setup.orbit.a, "omega": setup.orbit.omega,
                     "K": setup.control.K, "delta": setup.delta, "degree": args.degree}
@@ -64,33 +56,52 @@ def cmd_certify(args: argparse.Namespace) -> int:
     return 0 if res.certified else not_certified(out["status"])
 
 
-def print_loop_table(out: dict[str, Any]) -> None:
-    """Print ``LoopCertificate.to_dict()`` (``certify --model plant|sampled``) as a short report.
+def _certify_all(setup: Any, args: argparse.Namespace) -> int:
+    """``certify --model all``: the three models side by side (exit 0 only if all three certify)."""
+    with progress("certify --model all: paper, plant, sampled", enabled=not args.json):
+        paper = certify_setup(setup, degree=args.degree, iss=not args.no_iss, model="paper").to_dict()
+        loops = {m: loop_report(setup, certify_loop(setup, m, not args.no_iss, args.phases))
+                 for m in ("plant", "sampled")}
+    models: dict[str, dict[str, Any]] = {"paper": paper, **loops}
+    certified = all(bool(v["certified"]) for v in models.values())
+    if args.json:
+        print_json({"model": "all", "models": models, "certified": certified})
+    else:
+        print_models_table(models)
+    if certified:
+        return 0
+    bad = [m for m, v in models.items() if not v["certified"]]
+    return not_certified(f"not certified: model(s) {', '.join(bad)}: " + str(models[bad[0]]["status"]))
+
+
+def print_models_table(models: dict[str, dict[str, Any]]) -> None:
+    """Print the paper, plant and sampled certificates side by side.
 
     Parameters
     ----------
-    out : dict
-        What :meth:`~ebvs_cert.certify.loop_models.LoopCertificate.to_dict` returns.
+    models : dict
+        ``{"paper": SetupCertificate.to_dict(), "plant": ..., "sampled": ...}``.
     """
-    print(f"model                    {out['model']} (switch {out['setup']['switch']}, window "
-          f"{out['setup']['dt'] * 1e3:g} ms, median {out['setup']['median']})")
-    print(f"exact rate               {out['floquet_rate']:.6g} /s")
-    rate = out["certified_rate"]
-    print(f"certified rate           {_g(rate)}"
-          + (f"  ({out['certified_fraction_of_floquet']:.4f} of the exact)" if rate else ""))
-    print(f"kappa                    {_g(out['kappa'])}")
-    if len(out["cases"]) > 1:
-        print("rate against the window grid's phase:")
-        for c in out["cases"]:
-            print(f"  phase {c['phase'] * 1e3:7.3f} ms   exact {c['rate']:.6g}   certified {_g(c['certified_rate'])}")
-    if out.get("iss"):
-        i = out["iss"]
-        print(f"worst-case |x|           {i['position_lower']:.4g} .. {i['position_upper']:.4g} m "
-              f"(errors |e_q| <= {i['error_bound']['eps_q']}, |e_l| <= {i['error_bound']['eps_l']} per window)")
-    for n in out["notes"][:5]:
-        print(f"note: {n}")
-    print(f"covers: {out['covers']}")
-    print(out["status"])
+    def radius(m: str, v: dict[str, Any]) -> str:
+        iss = v.get("iss")
+        if not iss:
+            return "-"
+        if m == "paper":
+            return f"{_g(iss.get('exact_gain_radius'))} (|d| <= {iss['disturbance_bound']:.3g} m/s^2)"
+        return f"{iss['position_lower']:.4g}..{iss['position_upper']:.4g} (per-window errors)"
+
+    rows = [("exact rate [1/s]", lambda m, v: _g(v["floquet_rate"])),
+            ("certified rate [1/s]", lambda m, v: _g(v["certified_rate"])),
+            ("certified / exact", lambda m, v: _g(v.get("certified_fraction_of_floquet"))),
+            ("kappa", lambda m, v: _g(v["kappa"]["value"] if m == "paper" else v["kappa"])),
+            ("worst-case |x| [m]", radius)]
+    names = list(models)
+    print(f"{'':24}" + "".join(f"{n:>28}" for n in names))
+    for label, f in rows:
+        print(f"{label:24}" + "".join(f"{f(n, models[n]):>28}" for n in names))
+    print("paper: the paper's linearisation A(t), forward constants, exact feedback; plant: the continuous "
+          "loop on the switched plant; sampled: the loop as the simulator and the robot run it "
+          "(window averages, median, held command; the worst phase of the window grid)")
 
 
 def _g(v: float | None) -> str:

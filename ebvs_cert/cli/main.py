@@ -24,7 +24,7 @@ import traceback
 from collections.abc import Sequence
 from typing import Any, NoReturn
 
-from ..exceptions import EbvsError
+from ..exceptions import ConfigError, EbvsError
 
 __all__ = ["main", "build_parser", "EXIT_OK", "EXIT_NOT_CERTIFIED", "EXIT_USAGE", "EXIT_INTERNAL"]
 
@@ -176,15 +176,20 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("certify", help="certify the orbit of the setup")
     _common(s, switch=True)
-    s.add_argument("--model", choices=("paper", "plant", "sampled"), default="paper",
-                   help="paper: the paper's linearisation (forward constants); plant: the continuous loop on "
-                        "the switched plant (saltation at the reversals); sampled: the loop as it runs "
-                        "(window averages, median, held command, over the window grid's phase)")
+    s.add_argument("--model", choices=("sampled", "plant", "paper", "all"), default="sampled",
+                   help="sampled (default): the loop as the simulator and the robot run it (window averages, "
+                        "median, held command, over the window grid's phase); plant: the continuous loop on "
+                        "the switched plant (saltation at the reversals); paper: the paper's linearisation "
+                        "(forward constants, Corollaries 1-2); all: the three side by side")
     s.add_argument("--phases", type=_int_at_least(1), default=8,
                    help="phases of the window grid computed for --model sampled")
-    s.add_argument("--degree", type=degree, default=4,
-                   help="degree N of the trig polynomial P(t) (--model paper); refused when the SDP would not "
-                        "fit the machine (degree <= 24 for the paper's orbit)")
+    s.add_argument("--error-bound", choices=("setup", "theorem1"), default="setup",
+                   help="per-window error bound of --model sampled's radii: setup ([iss] eps_q, eps_l, e.g. "
+                        "measured by calibrate) or theorem1 (Theorem 1 over the orbit's envelope plus the count "
+                        "quantisation; slower: derives the bounds)")
+    s.add_argument("--degree", type=degree, default=None,
+                   help="degree N of the trig polynomial P(t) (--model paper, default 4); refused when the SDP "
+                        "would not fit the machine (degree <= 24 for the paper's orbit)")
     s.add_argument("--no-iss", action="store_true", help="skip the ISS radii")
     s.add_argument("--json", action="store_true", help=_JSON_HELP)
     _handler(s, "certify", "cmd_certify")
@@ -342,8 +347,20 @@ def _debug() -> bool:
     return os.environ.get(DEBUG_ENV, "") not in ("", "0")
 
 
+#: Degree of P(t) of ``certify --model paper`` when --degree is not given.
+DEFAULT_PAPER_DEGREE = 4
+
+
 def _dispatch(args: argparse.Namespace) -> int:
     module, func = args.handler
+    if (module, func) == ("certify", "cmd_certify"):
+        if args.model in ("plant", "sampled"):
+            if args.degree is not None:
+                raise ConfigError(f"--degree is the paper model's (the degree of P(t)); --model {args.model} "
+                                  "certifies a lifted discrete system: drop --degree or add --model paper")
+            module, func = "loops", "cmd_certify_loop"  # without the SDP stack: a faster start
+        elif args.degree is None:
+            args.degree = DEFAULT_PAPER_DEGREE
     handler = getattr(importlib.import_module(f"{__package__}.{module}"), func)
     return int(handler(args) or 0)
 

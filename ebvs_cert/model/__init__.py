@@ -1,18 +1,49 @@
-"""The model: Theorem 1's event-rate estimator, law (8) and its linearisation, the plant."""
+"""The model: Theorem 1's event-rate estimator, law (8) and its linearisation, the plant, the loop.
 
-from .control_law import casadi_law, law_expression, linearisation, numeric_linearisation, numpy_law
-from .estimator import (
-    EstimatorBounds,
-    EstimatorDerivation,
-    MotionEnvelope,
-    derive_estimator,
-    estimator_bounds,
-    estimator_function,
-    resolve_alphas,
-    theoretical_alphas,
-)
-from .plant import PlantModel
+The names load on first use (the loop models need neither the estimator's nor CasADi's stack).
+"""
 
-__all__ = ["casadi_law", "law_expression", "linearisation", "numeric_linearisation", "numpy_law",
-           "EstimatorBounds", "EstimatorDerivation", "MotionEnvelope", "derive_estimator", "estimator_bounds",
-           "estimator_function", "resolve_alphas", "theoretical_alphas", "PlantModel"]
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+#: name -> module of this package that defines it.
+_LAZY = {
+    **dict.fromkeys(("casadi_law", "law_expression", "linearisation", "numeric_linearisation", "numpy_law"),
+                    "control_law"),
+    **dict.fromkeys(("EstimatorBounds", "EstimatorDerivation", "MotionEnvelope", "derive_estimator",
+                     "estimator_bounds", "estimator_function", "resolve_alphas", "theoretical_alphas"),
+                    "estimator"),
+    "PlantModel": "plant",
+}
+
+__all__ = list(_LAZY)
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .control_law import casadi_law, law_expression, linearisation, numeric_linearisation, numpy_law  # noqa: F401
+    from .estimator import (  # noqa: F401
+        EstimatorBounds,
+        EstimatorDerivation,
+        MotionEnvelope,
+        derive_estimator,
+        estimator_bounds,
+        estimator_function,
+        resolve_alphas,
+        theoretical_alphas,
+    )
+    from .plant import PlantModel  # noqa: F401

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -64,16 +65,16 @@ def mode_constants(plant: Plant, forward: bool) -> tuple[float, float, float]:
     return plant.p1_bwd, plant.p2_bwd, plant.p3_bwd
 
 
+@lru_cache(maxsize=1)
 def _law_functions() -> tuple[Any, Any]:
-    """Law (8) and its partial derivatives in (xv_hat, v_hat, p1, p2, p3), as numpy functions."""
+    """Law (8) and its partial derivatives in (xv_hat, v_hat, p1, p2, p3), as numpy functions
+    (derived on first use)."""
     s = SYM
     u = law_expression(s)
     args = (T, s.xv_hat, s.v_hat, s.p1, s.p2, s.p3, s.a, s.omega, s.K)
     grad = [sp.diff(u, v) for v in (s.xv_hat, s.v_hat, s.p1, s.p2, s.p3)]
     return sp.lambdify(args, u, "math"), sp.lambdify(args, grad, "math")
 
-
-_LAW = _law_functions()
 
 
 @dataclass(frozen=True)
@@ -175,8 +176,8 @@ class SwitchedLaw:
         s, ds = self.weight(sw)
         p = self.constants(s)
         args = (t, xv_hat, v_hat, *p, *self._c)
-        u = _LAW[0](*args)
-        g = _LAW[1](*args)
+        u = _law_functions()[0](*args)
+        g = _law_functions()[1](*args)
         du = np.array([g[0], g[1]], dtype=float)
         if ds and self.setup.control.switch == "v_hat":
             pl = self.setup.plant
@@ -308,8 +309,8 @@ def closed_loop_field(setup: Setup, t: float, y: np.ndarray, forward: bool, law_
     else:
         pl = law.constants(1.0 if law_forward else 0.0)
         args = (t, x * v, v, *pl, setup.orbit.a, setup.orbit.omega, setup.control.K)
-        u = _LAW[0](*args)
-        gg = _LAW[1](*args)
+        u = _law_functions()[0](*args)
+        gg = _law_functions()[1](*args)
         g = np.array([gg[0], gg[1]])
     acc = -p1 * v + p2 * u - p3
     du_dx = g[0] * v

@@ -21,7 +21,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.optimize
 import sympy as sp
 from sympy.calculus.util import continuous_domain
 
@@ -223,6 +222,8 @@ def sup_abs(expr: sp.Expr, lo: float, hi: float, n_grid: int = 4097) -> float:
         raise ProfileError(f"empty interval [{lo}, {hi}]: the lower end must not exceed the upper")
     if not expr.has(U):
         return abs(float(expr))
+    import scipy.optimize  # lazily: its import is slow and few commands need it
+
     fn = lambdify_u(expr)
     grid = np.linspace(lo, hi, n_grid)
     vals = np.abs(fn(grid))

@@ -276,10 +276,13 @@ class Control:
     """Calibrated K1 constant [m^2/s per count] (ebvs-cert calibrate writes it); None: not calibrated."""
     alpha_l: float | None = None
     """Calibrated K2 constant [m/s per count]; None: not calibrated."""
-    switch: str = "v_hat"
-    """What picks the forward or backward plant constants of law (8): "v_hat" (the paper: the
-    sign of the velocity estimate), or "reference" (the sign of the orbit's velocity
-    a omega cos(omega t), the switching the certificate's linearisation assumes)."""
+    switch: str = "reference"
+    """What picks the forward or backward plant constants of law (8): "reference" (the default:
+    the sign of the orbit's velocity a omega cos(omega t)), or "v_hat" (the paper's choice: the
+    sign of the velocity estimate). With events in the loop the paper's switch loses 10 % of the
+    amplitude and shifts the centre by -0.1 m (the DVS dead zone after each reversal holds
+    v_hat near 0, where the tanh blend mixes the constants); the reference switch holds the
+    orbit (README, Simulation)."""
     median: int = 3
     """Windows in the median filter of each estimate (odd; 1: none), read by the simulator, the
     runtime and the ``sampled`` certificate alike."""

@@ -37,6 +37,13 @@ PAPER_ASSUMPTIONS: dict[str, str] = {
         "5 ms counting window: the median filter's delay acts through the law's forward/backward "
         "switching on v_hat, so short windows keep the closed loop on its orbit"
     ),
+    "control.switch": (
+        "reference: law (8)'s forward/backward constants follow the sign of the orbit's velocity "
+        "cos(omega t). The paper switches on sign(v_hat) (`switch = \"v_hat\"`); with events in the loop "
+        "that holds v_hat near 0 in the DVS dead zone after each reversal, the tanh blend mixes the "
+        "constants there, and the simulated orbit is 10 % short with its centre 0.1 m off; the "
+        "reference switch holds the amplitude and the centre (README, Simulation)"
+    ),
 }
 
 

@@ -15,7 +15,7 @@ PERIOD_ATOL = 1e-12     # P(t + T) = P(t)
 
 @pytest.fixture(scope="module")
 def cert(paper):
-    return certify_setup(paper, iss=False)
+    return certify_setup(paper, iss=False, model="paper")
 
 
 def test_fast_system_matches_symbolic(paper):
@@ -46,4 +46,4 @@ def test_setup_certificate_round_trip(cert):
 @pytest.mark.parametrize("kw", [{"degree": 100}, {"iss_degree": 100}])
 def test_oversized_degree_refused_before_work(paper, kw):
     with pytest.raises(ConfigError, match="too large"):
-        certify_setup(paper, **kw)
+        certify_setup(paper, model="paper", **kw)

@@ -24,7 +24,7 @@ def one_line_error(capsys):
 
 
 def test_certify_json(capsys):
-    rc, data = run_json(capsys, "certify", "--json")
+    rc, data = run_json(capsys, "certify", "--model", "paper", "--json")
     assert rc == 0
     assert data["constant_P"]["alpha"] == pytest.approx(0.116941, rel=5e-6)
 
@@ -37,8 +37,8 @@ def test_bad_config_exit_code(tmp_path, capsys):
 
 
 def test_certify_json_acceptance(capsys):
-    """Issue 3 acceptance on the paper's setup."""
-    rc, d = run_json(capsys, "certify", "--json")
+    """Issue 3 acceptance on the paper's setup (the paper's model)."""
+    rc, d = run_json(capsys, "certify", "--model", "paper", "--json")
     assert rc == 0
     assert d["certified"] is True
     assert d["certified_rate"] >= 0.99 * d["floquet_rate"]
@@ -111,7 +111,7 @@ def test_certify_ltv_not_trigonometric_exit_1(capsys):
 
 def test_certify_degree_cap(capsys):
     """--degree 100 ran out of 24 GB: refused up front, naming the limit."""
-    assert main(["certify", "--degree", "100"]) == 2
+    assert main(["certify", "--model", "paper", "--degree", "100"]) == 2
     err = one_line_error(capsys)
     assert "degree 100" in err and "degree <= 24 fits here" in err and "too large" in err
 
@@ -127,7 +127,7 @@ def test_robust_degree_cap(capsys):
 
 
 def test_certify_negative_degree(capsys):
-    assert main(["certify", "--degree", "-1"]) == 2
+    assert main(["certify", "--model", "paper", "--degree", "-1"]) == 2
     assert "--degree" in one_line_error(capsys)
 
 

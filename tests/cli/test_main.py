@@ -157,7 +157,7 @@ def test_version_subprocess_is_lazy():
     (["estimator", "--profile", "k*u", "--kernel", "40"], 2),
     (["simulate", "--duration", "0.004"], 2),
     (["stability-map", "--n", "3", "--sdp-n", "0", "--out", "/nonexistent_dir/m.png"], 2),
-    (["certify", "--degree", "100"], 2),
+    (["certify", "--model", "paper", "--degree", "100"], 2),
     (["calibrate", "--events", "/nonexistent.raw", "--truth", "/etc/hostname"], 2),
     (["certify-ltv", "--matrix", "[[0.1, 1], [0, 0.1]]", "--period", "pi"], 1),
 ])

@@ -1,0 +1,123 @@
+"""``ebvs-cert certify --model plant|sampled``: the certificate of the loop that runs.
+
+Loaded without the SDP stack (cvxpy): the plant and sampled models need neither, so the
+default ``certify`` starts in a fraction of the paper model's import time.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from ..certify.loop_models import LoopCertificate, certify_plant_loop, certify_sampled_loop
+from ..setup import Setup
+from .common import load_cli_setup, not_certified, print_json, progress
+
+__all__ = ["cmd_certify_loop", "certify_loop", "loop_report", "print_loop_table"]
+
+
+def certify_loop(setup: Setup, model: str, iss: bool, phases: int, error_bound: str = "setup") -> LoopCertificate:
+    """The certificate of one loop model (as :func:`~ebvs_cert.certify.orbit.certify_setup`).
+
+    Parameters
+    ----------
+    setup : Setup
+        The loop.
+    model : str
+        ``plant`` or ``sampled``.
+    iss : bool
+        Also the worst-case radii.
+    phases : int
+        Phases of the window grid (``sampled``).
+    error_bound : str
+        ``setup`` or ``theorem1`` (``sampled``'s radii).
+
+    Returns
+    -------
+    LoopCertificate
+    """
+    if model == "plant":
+        return certify_plant_loop(setup, iss=iss)
+    return certify_sampled_loop(setup, phases=phases, iss=iss, error_bound=error_bound)
+
+
+def loop_report(setup: Setup, cert: LoopCertificate) -> dict[str, Any]:
+    """The JSON report of a loop certificate, with the setup's loop parameters.
+
+    Parameters
+    ----------
+    setup : Setup
+        The loop certified.
+    cert : LoopCertificate
+        Its certificate.
+
+    Returns
+    -------
+    dict
+    """
+    out = cert.to_dict()
+    out["setup"] = {"a": setup.orbit.a, "omega": setup.orbit.omega, "K": setup.control.K,
+                    "dt": setup.control.dt, "median": setup.control.median, "switch": setup.control.switch}
+    return out
+
+
+def cmd_certify_loop(args: argparse.Namespace) -> int:
+    """Certify the plant or sampled model of the setup's loop.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``config``, ``model``, ``phases``, ``error_bound``, ``no_iss``, ``law_switch`` and ``json``.
+
+    Returns
+    -------
+    int
+        0 certified, 1 not certified.
+    """
+    setup = load_cli_setup(args)
+    steps = f"certify --model {args.model}: orbit, lifted monodromy, certificate" + (
+        "" if args.no_iss else ", worst-case radii")
+    with progress(steps, enabled=not args.json):
+        cert = certify_loop(setup, args.model, not args.no_iss, args.phases, getattr(args, "error_bound", "setup"))
+    out = loop_report(setup, cert)
+    if args.json:
+        print_json(out)
+    else:
+        print_loop_table(out)
+    return 0 if cert.certified else not_certified(out["status"])
+
+
+def print_loop_table(out: dict[str, Any]) -> None:
+    """Print ``LoopCertificate.to_dict()`` (``certify --model plant|sampled``) as a short report.
+
+    Parameters
+    ----------
+    out : dict
+        What :func:`loop_report` returns.
+    """
+    print(f"model                    {out['model']} (switch {out['setup']['switch']}, window "
+          f"{out['setup']['dt'] * 1e3:g} ms, median {out['setup']['median']})")
+    print(f"exact rate               {out['floquet_rate']:.6g} /s")
+    rate = out["certified_rate"]
+    print(f"certified rate           {_g(rate)}"
+          + (f"  ({out['certified_fraction_of_floquet']:.4f} of the exact)" if rate else ""))
+    print(f"kappa                    {_g(out['kappa'])}")
+    if len(out["cases"]) > 1:
+        print("rate against the window grid's phase:")
+        for c in out["cases"]:
+            print(f"  phase {c['phase'] * 1e3:7.3f} ms   exact {c['rate']:.6g}   certified {_g(c['certified_rate'])}")
+    if out.get("iss"):
+        i = out["iss"]
+        print(f"worst-case |x|           {i['position_lower']:.4g} .. {i['position_upper']:.4g} m "
+              f"(errors |e_q| <= {i['error_bound']['eps_q']:.4g}, |e_l| <= {i['error_bound']['eps_l']:.4g} "
+              f"per window, {i['error_bound']['source']}"
+              + (f", residuals <= {i['error_bound']['counts_q']:g}, {i['error_bound']['counts_l']:g} counts"
+                 if "counts_q" in i["error_bound"] else "") + ")")
+    for n in out["notes"][:5]:
+        print(f"note: {n}")
+    print(f"covers: {out['covers']}")
+    print(out["status"])
+
+
+def _g(v: float | None) -> str:
+    return "-" if v is None else f"{v:.6g}"
