@@ -40,6 +40,7 @@ def test_casadi_function_matches_numpy(paper, inputs):
 
 
 def test_switching_uses_v_hat(paper):
+    paper = paper.replace(control={"switch": "v_hat"})
     u = numpy_law(paper)
     # with v_hat > 0 the forward p2, p3 apply; with v_hat < 0 the backward ones
     t = 0.3

@@ -44,7 +44,7 @@ def test_paper_switch_on_v_hat_loses_amplitude_and_centre(paper):
     before it fires again, v_hat stays near 0 and the friction constant p3 (+1.35 / -1.51) is
     blended away, so the loop drives less (amplitude about 8-12 % short) and its centre
     wanders. Characterised here, not claimed to match the paper."""
-    m = simulate(paper, SimConfig(duration=20.0)).metrics
+    m = simulate(with_switch(paper, "v_hat"), SimConfig(duration=20.0)).metrics
     assert 0.80 * paper.orbit.a < m["amplitude"] < 0.95 * paper.orbit.a
     assert abs(m["period"] - paper.orbit.period) <= PERIOD_TOL * paper.orbit.period
     assert m["orbit_error_rms"] > 0.01
