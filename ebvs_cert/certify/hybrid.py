@@ -83,6 +83,10 @@ class PlantOrbit:
     """(t, Phi(t, 0)) on a grid of the period, for certificates between instants."""
     sharp: bool = True
     """Sharp (saltation) or smooth (tanh) switch."""
+    input_integrals: tuple[np.ndarray, ...] = field(default=(), repr=False)
+    """G(t) = int_0^t Phi(s, 0)^{-1} B(s) ds on the grid of ``transitions`` (B: the errors of
+    the fed-back x xdot and xdot): errors held over [t_k, t_{k+1}] move the state by
+    Phi(t_{k+1}, 0) (G(t_{k+1}) - G(t_k)) their values."""
 
     def to_dict(self) -> dict[str, Any]:
         """The orbit's summary.
@@ -128,26 +132,28 @@ class PlantLoop:
         return math.cos(self.setup.orbit.omega * t) > 0
 
     def _field_sharp(self, t: float, y: np.ndarray, forward: bool):
-        return closed_loop_field(self.setup, t, y, forward, self._law_mode(t, forward))
+        return closed_loop_field(self.setup, t, y, forward, self._law_mode(t, forward), with_input=True)
 
     def _field_smooth(self, t: float, y: np.ndarray):
         beta = self.setup.plant.beta if self.plant_beta is None else self.plant_beta
         th = math.tanh(beta * y[1])
         s, ds = 0.5 * (1 + th), 0.5 * beta * (1 - th * th)
         law = self._law_mode(t, bool(y[1] > 0))
-        ff, Jf = closed_loop_field(self.setup, t, y, True, law)
-        fb, Jb = closed_loop_field(self.setup, t, y, False, law)
+        ff, Jf, Bf = closed_loop_field(self.setup, t, y, True, law, with_input=True)
+        fb, Jb, Bb = closed_loop_field(self.setup, t, y, False, law, with_input=True)
         f = s * ff + (1 - s) * fb
         J = s * Jf + (1 - s) * Jb
         J[:, 1] += ds * (ff - fb)
-        return f, J
+        return f, J, s * Bf + (1 - s) * Bb
 
     def _rhs(self, forward: bool | None):
+        """w = (y, Phi(t, 0), G(t)) with G' = Phi^{-1} B: the errors' effect is
+        Phi(t1, 0) (G(t1) - G(t0)) for errors held over [t0, t1]."""
         def rhs(t, w):
             y = w[:2]
-            f, J = self._field_smooth(t, y) if forward is None else self._field_sharp(t, y, forward)
-            Phi = w[2:].reshape(2, 2)
-            return np.concatenate([f, (J @ Phi).ravel()])
+            f, J, Bf = self._field_smooth(t, y) if forward is None else self._field_sharp(t, y, forward)
+            Phi = w[2:6].reshape(2, 2)
+            return np.concatenate([f, (J @ Phi).ravel(), np.linalg.solve(Phi, Bf).ravel()])
         return rhs
 
     def _law_breaks(self, t0: float, t1: float) -> list[float]:
@@ -184,17 +190,17 @@ class PlantLoop:
             (2, 2) transition matrix, saltation jumps included.
         crossings : list of float
             Times of the velocity's sign changes.
-        samples : list of (float, numpy.ndarray, numpy.ndarray)
-            (t, Phi(t, 0), y(t)) on the grid.
+        samples : list of (float, numpy.ndarray, numpy.ndarray, numpy.ndarray)
+            (t, Phi(t, 0), y(t), G(t)) on the grid.
         """
         from scipy.integrate import solve_ivp  # imported here: the sampled model's start stays fast
 
         T = self.setup.orbit.period
         times = list(np.linspace(0, T, grid + 1)[1:]) if grid else []
-        w = np.concatenate([np.asarray(y0, float), np.eye(2).ravel()])
+        w = np.concatenate([np.asarray(y0, float), np.eye(2).ravel(), np.zeros(4)])
         t = 0.0
         crossings: list[float] = []
-        samples: list[tuple[float, np.ndarray]] = []
+        samples: list[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = []
         stops = sorted(set(self._law_breaks(0.0, T) + [T]))
         for t_stop in stops:
             while t < t_stop - 1e-15:
@@ -218,22 +224,22 @@ class PlantLoop:
                     tc = float(sol.t_events[0][0])
                     wc = sol.y_events[0][0].copy()
                     wc[1] = 0.0
-                    f_minus, _ = self._field_sharp(tc, wc[:2], fwd)
-                    f_plus, _ = self._field_sharp(tc, wc[:2], not fwd)
+                    f_minus = self._field_sharp(tc, wc[:2], fwd)[0]
+                    f_plus = self._field_sharp(tc, wc[:2], not fwd)[0]
                     if (f_plus[1] > 0) == fwd or abs(f_minus[1]) < 1e-12:
                         raise CertificationError(
                             f"the orbit does not cross v = 0 transversally at t = {tc:.6f} s "
                             "(static friction would hold the car): no saltation matrix")
                     S = np.eye(2) + np.outer(f_plus - f_minus, [0.0, 1.0]) / f_minus[1]
-                    Phi = S @ wc[2:].reshape(2, 2)
-                    # step just past the surface in the new mode
-                    w = np.concatenate([wc[:2], Phi.ravel()])
+                    Phi = S @ wc[2:6].reshape(2, 2)
+                    # step just past the surface in the new mode (G, an integral, is continuous)
+                    w = np.concatenate([wc[:2], Phi.ravel(), wc[6:]])
                     w[1] = f_plus[1] * 1e-14
                     crossings.append(tc)
                     t = tc
                 else:
                     w, t = sol.y[:, -1], t_stop
-        return w[:2], w[2:].reshape(2, 2), crossings, samples
+        return w[:2], w[2:6].reshape(2, 2), crossings, samples
 
     @staticmethod
     def _keep(ts: np.ndarray, ys: np.ndarray, times: list[float], samples: list) -> None:
@@ -244,7 +250,8 @@ class PlantLoop:
         wanted = set(times)
         for s, col in zip(ts, ys.T):
             if float(s) in wanted:
-                samples.append((float(s), col[2:].reshape(2, 2).copy(), col[:2].copy()))
+                samples.append((float(s), col[2:6].reshape(2, 2).copy(), col[:2].copy(),
+                                col[6:].reshape(2, 2).copy()))
 
     def analyse(self, y0: np.ndarray | None = None, grid: int = 0) -> PlantOrbit:
         """The periodic orbit (Newton on the period map), monodromy and exact rate.
@@ -291,4 +298,5 @@ class PlantLoop:
         T = self.setup.orbit.period
         xs = np.array([y[0]] + [s[2][0] for s in samples])
         return PlantOrbit(y, M, mult, -math.log(rho) / T, tuple(crossings), 0.5 * float(xs.max() - xs.min()),
-                          0.5 * float(xs.max() + xs.min()), tuple((t, P) for t, P, _ in samples_cert), self.sharp)
+                          0.5 * float(xs.max() + xs.min()), tuple((t, P) for t, P, _, _ in samples_cert), self.sharp,
+                          tuple(G for _, _, _, G in samples_cert))

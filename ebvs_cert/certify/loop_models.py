@@ -35,7 +35,6 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-import numba
 import numpy as np
 
 from ..exceptions import CertificationError, ConfigError
@@ -44,6 +43,7 @@ from ..model.profile import MotionEnvelope
 from ..setup import Setup
 from .discrete import DiscreteCertificate, max_discrete_rate
 from .hybrid import PlantLoop
+from .peak_sums import peak_sums
 from .sampled import SampledLoop, SampledOrbit
 
 __all__ = ["LoopCertificate", "certify_plant_loop", "certify_sampled_loop", "discrete_peak_gain",
@@ -123,7 +123,7 @@ def discrete_peak_gain(A: np.ndarray, B: np.ndarray, d: np.ndarray, kappa: float
     C = np.zeros((directions + 1, n))
     C[:directions, 0], C[:directions, 1] = np.cos(angles), np.sin(angles)
     C[directions, 0] = 1.0
-    total, tail, periods = _peak_sums(A, B, d, C, TAIL_TOL, MAX_PERIODS)
+    total, tail, periods = peak_sums(A, B, d, C, TAIL_TOL, MAX_PERIODS)
     if not np.all(np.isfinite(tail)):  # a monodromy whose powers did not fall: the certificate's bound
         bmax = float(max(np.abs(B[j]).sum(1).max() for j in range(N))) * float(d.sum())
         rest = kappa * r ** (periods * N) / (1 - r) * bmax * math.sqrt(n) if r < 1 else math.inf
@@ -132,81 +132,6 @@ def discrete_peak_gain(A: np.ndarray, B: np.ndarray, d: np.ndarray, kappa: float
     pos_up = float((total + tail)[:, directions].max())
     st_up = float((total / math.cos(math.pi / (2 * directions)) + tail)[:, :directions].max())
     return PeakGain(pos, pos_up, st, st_up, int(periods))
-
-
-@numba.njit(cache=True)
-def _peak_sums(A, B, d, C, tail_tol, max_periods):  # pragma: no cover - compiled
-    """Worst-case sums over the past, per step k of the period and row c of C.
-
-    sum_s |c^T Phi(k, k - s) B| d, period by period (w_P = c^T M_k^P, M_k = Phi(k, k - N)),
-    until the bound on the rest, F_k ||w_P|| S_k, falls below tail_tol times the sum:
-    F_k = sum_j,q ||G[k, j, :, q]|| d_q bounds one period's sum for a unit w, and
-    S_k = sum_{q < Q} ||M_k^q||_F / (1 - ||M_k^Q||_F) bounds sum_q ||M_k^q|| once
-    ||M_k^Q||_F <= 1/2 (inf when that is not reached). Returns (sums, rest bounds, the
-    fewest periods summed).
-    """
-    N, n, _ = A.shape
-    p = B.shape[2]
-    D = C.shape[0]
-    # G[k, j]: the response at step k to the input of step k - N + j (the last period before k)
-    G = np.zeros((N, N, n, p))
-    Phi = np.eye(n)
-    for s in range(N):
-        j = (N - 1 - s) % N
-        G[0, N - 1 - s] = Phi @ B[j]
-        Phi = Phi @ A[j]
-    for k in range(1, N):
-        for j in range(N - 1):
-            G[k, j] = A[k - 1] @ G[k - 1, j + 1]
-        G[k, N - 1] = B[k - 1]
-    total = np.zeros((N, D))
-    tail = np.zeros((N, D))
-    periods = max_periods
-    dw = np.empty(N * p)
-    for j in range(N):
-        dw[j * p:(j + 1) * p] = d
-    for k in range(N):
-        M = np.eye(n)  # Phi(k, k - N) = A_{k-1} ... A_{k-N}
-        for s in range(N):
-            M = A[(k + s) % N] @ M
-        Gk = np.empty((n, N * p))  # columns: the responses of one period's inputs
-        for j in range(N):
-            for q in range(p):
-                Gk[:, j * p + q] = G[k, j, :, q]
-        F = 0.0
-        for col in range(N * p):
-            F += math.sqrt(np.sum(Gk[:, col] ** 2)) * dw[col]
-        S, Mq, Q = 0.0, np.eye(n), 0
-        while Q < 100 * max_periods:
-            nq = math.sqrt(np.sum(Mq * Mq))
-            if nq <= 0.5 and Q > 0:
-                S = S / (1.0 - nq)
-                break
-            S += nq
-            Mq = Mq @ M
-            Q += 1
-        else:
-            S = math.inf
-        W = C.copy()
-        done = np.zeros(D, np.bool_)
-        it = 0
-        while True:
-            R = np.abs(W @ Gk) @ dw
-            it += 1
-            W = W @ M
-            all_done = True
-            for c in range(D):
-                if not done[c]:
-                    total[k, c] += R[c]
-                    tail[k, c] = F * math.sqrt(np.sum(W[c] ** 2)) * S
-                    if tail[k, c] <= tail_tol * total[k, c] or it >= max_periods:
-                        done[c] = True
-                        periods = min(periods, it)
-                    else:
-                        all_done = False
-            if all_done:
-                break
-    return total, tail, periods
 
 
 @dataclass(frozen=True)
@@ -477,7 +402,8 @@ def certify_plant_loop(setup: Setup, grid: int = PLANT_GRID, iss: bool = True) -
     grid : int
         Instants per period of the lifting the certificate is proved on.
     iss : bool
-        Also the worst-case radii, for an error bound held over each grid interval.
+        Also the worst-case radii, for ``setup.iss``'s error bound held over each grid interval
+        (the input's effect integrated with the variational equation, across the reversals).
 
     Returns
     -------
@@ -488,11 +414,23 @@ def certify_plant_loop(setup: Setup, grid: int = PLANT_GRID, iss: bool = True) -
     T = setup.orbit.period
     dt = T / grid
     Phis = [np.eye(2)] + [p for _, p in orb.transitions]
-    if len(Phis) != grid + 1:
+    Gs = [np.zeros((2, 2))] + list(orb.input_integrals)
+    if len(Phis) != grid + 1 or len(Gs) != grid + 1:
         raise CertificationError(f"the lifting has {len(Phis) - 1} of {grid} instants")
     A = np.array([Phis[k + 1] @ np.linalg.inv(Phis[k]) for k in range(grid)])
     cert = max_discrete_rate(list(A), dt, orb.rate)
     sec = {"orbit": time.perf_counter() - t0}
+    iss_out = None
+    if iss and cert.certified:
+        t1 = time.perf_counter()
+        B = np.array([Phis[k + 1] @ (Gs[k + 1] - Gs[k]) for k in range(grid)])
+        env = setup.iss
+        g = discrete_peak_gain(A, B, np.array([env.eps_q, env.eps_l]), cert.kappa, math.exp(-cert.alpha * dt))
+        iss_out = {"error_bound": {"eps_q": env.eps_q, "eps_l": env.eps_l, "source": "setup.iss"}, **g.to_dict(),
+                   "note": f"errors of the fed-back (x xdot, xdot) bounded by setup.iss and held over each of the "
+                           f"{grid} intervals of the period ({dt * 1e3:.3g} ms); the worst case at the instants, "
+                           "attained by bang-bang errors (lower) and plus the bound on the rest (upper)"}
+        sec["iss"] = time.perf_counter() - t1
     case = {**orb.to_dict(), "certified": cert.certified, "certified_rate": cert.alpha if cert.certified else None,
             "kappa": cert.kappa if cert.certified else None, "status": cert.status}
     covers = (f"the transition matrices between {grid} instants of the period (saltation jumps included); "
@@ -501,4 +439,4 @@ def certify_plant_loop(setup: Setup, grid: int = PLANT_GRID, iss: bool = True) -
     status = (f"certified: rate {cert.alpha:.6g}/s ({cert.alpha / orb.rate:.4f} of the exact {orb.rate:.6g}/s)"
               if cert.certified else cert.status)
     return LoopCertificate("plant", orb.rate, cert.certified, cert.alpha if cert.certified else None,
-                           cert.kappa if cert.certified else None, status, covers, (case,), None, (), sec)
+                           cert.kappa if cert.certified else None, status, covers, (case,), iss_out, (), sec)

@@ -276,8 +276,8 @@ class WindowFlow:
         return x1, v1, J, "forward->backward" if fwd else "backward->forward"
 
 
-def closed_loop_field(setup: Setup, t: float, y: np.ndarray, forward: bool, law_forward: bool | None
-                      ) -> tuple[np.ndarray, np.ndarray]:
+def closed_loop_field(setup: Setup, t: float, y: np.ndarray, forward: bool, law_forward: bool | None,
+                      with_input: bool = False) -> Any:
     """Vector field of the plant in one mode under law (8) with exact feedback, and its Jacobian.
 
     Parameters
@@ -293,6 +293,8 @@ def closed_loop_field(setup: Setup, t: float, y: np.ndarray, forward: bool, law_
     law_forward : bool or None
         The law's constants: forward (True), backward (False), or None for the tanh
         blend of ``switch`` evaluated at (t, v) with its slope.
+    with_input : bool
+        Also return the input matrix of additive errors in the fed-back (x xdot, xdot).
 
     Returns
     -------
@@ -300,6 +302,8 @@ def closed_loop_field(setup: Setup, t: float, y: np.ndarray, forward: bool, law_
         (v, xddot).
     Df : numpy.ndarray
         (2, 2) Jacobian in (x, v).
+    Bf : numpy.ndarray
+        (2, 2) Jacobian in the errors of (xv_hat, v_hat) (only with ``with_input``).
     """
     x, v = float(y[0]), float(y[1])
     p1, p2, p3 = mode_constants(setup.plant, forward)
@@ -316,4 +320,6 @@ def closed_loop_field(setup: Setup, t: float, y: np.ndarray, forward: bool, law_
     du_dx = g[0] * v
     du_dv = g[0] * x + g[1]
     Df = np.array([[0.0, 1.0], [p2 * du_dx, -p1 + p2 * du_dv]])
+    if with_input:
+        return np.array([v, acc]), Df, np.array([[0.0, 0.0], [p2 * g[0], p2 * g[1]]])
     return np.array([v, acc]), Df
