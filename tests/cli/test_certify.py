@@ -185,3 +185,28 @@ def test_certify_model_plant_json(capsys):
     assert d["model"] == "plant" and d["certified"]
     assert 0.97 * d["floquet_rate"] <= d["certified_rate"] <= d["floquet_rate"]
     assert {"floquet_rate", "certified", "certified_rate", "kappa", "iss"} <= set(d)
+
+
+def test_certify_default_is_the_sampled_loop(capsys):
+    """The default certify: the loop that runs, the same top-level keys plus model, radii included."""
+    assert main(["certify", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["model"] == "sampled" and d["certified"] and d["setup"]["switch"] == "reference"
+    assert {"floquet_rate", "certified", "certified_rate", "kappa", "iss"} <= set(d)
+    assert 0.97 * d["floquet_rate"] <= d["certified_rate"] < d["floquet_rate"]
+    assert d["floquet_rate"] == min(c["rate"] for c in d["cases"])  # the worst phase
+    assert 0 < d["iss"]["position_lower"] <= d["iss"]["position_upper"]
+    assert "between them the rate is not proved" in d["covers"]
+
+
+def test_certify_degree_belongs_to_the_paper_model(capsys):
+    assert main(["certify", "--degree", "6"]) == 2
+    assert "--model paper" in one_line_error(capsys)
+
+
+def test_certify_all_models_side_by_side(capsys):
+    assert main(["certify", "--model", "all", "--no-iss"]) == 0
+    out = capsys.readouterr().out
+    header = out.splitlines()[0].split()
+    assert header == ["paper", "plant", "sampled"]
+    assert "exact rate" in out and "certified rate" in out
