@@ -333,7 +333,12 @@ def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int
         raise ConfigError(f"error_bound must be one of {ERROR_BOUNDS}, got {error_bound!r}")
     t0 = time.perf_counter()
     loop = SampledLoop(setup, median=setup.control.median if median is None else median)
-    _ = loop.steps  # raises when dt does not divide the period
+    try:
+        _ = loop.steps
+    except CertificationError as exc:  # dt does not divide the period: no periodic system to certify
+        return LoopCertificate("sampled", math.nan, False, None, None, f"not certified: {exc}",
+                               "nothing: the sampled loop is not periodic at this window", (), None, (),
+                               {"total": time.perf_counter() - t0})
     dt = setup.control.dt
     grid = [dt * i / phases for i in range(phases)]
     results: dict[float, tuple[SampledOrbit, DiscreteCertificate, Any]] = {}

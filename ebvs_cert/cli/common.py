@@ -216,7 +216,10 @@ def not_certified(reason: str) -> int:
     int
         1, the exit code of "ran, not certified / infeasible".
     """
-    print(f"{PROG}: not certified: {reason}", file=sys.stderr)
+    text = " ".join(reason.split())
+    if not text.lower().startswith("not certified"):
+        text = f"not certified: {text}"
+    print(f"{PROG}: {text}", file=sys.stderr)
     return 1
 
 

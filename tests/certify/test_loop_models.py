@@ -170,3 +170,10 @@ def test_theorem1_radius_of_the_default_loop(paper):
 def test_unknown_error_bound_refused(paper):
     with pytest.raises(ConfigError, match="error_bound"):
         certify_sampled_loop(paper, error_bound="measured")
+
+
+def test_window_not_dividing_the_period_is_not_certified(paper):
+    """dt = 4.7 ms does not divide T = 1.5 s: a clear status, exit 1 from the CLI, no certificate."""
+    c = certify_sampled_loop(paper.replace(control={"dt": 0.0047}))
+    assert not c.certified and c.certified_rate is None
+    assert "does not divide the orbit's period" in c.status and "choose dt" in c.status
