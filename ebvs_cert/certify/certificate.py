@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -248,6 +248,38 @@ def decay_poly(A: TrigPoly, P: TrigPoly, w: float, alpha: Any) -> TrigPoly:
     return -(A.T() @ P + P @ A + P.derivative().scale(w) + P.scale(2 * alpha))
 
 
+#: Times at which a vectorised evaluation of A(t) is compared with one-at-a-time calls.
+_SPOT_CHECKS = 5
+#: Agreement asked of those comparisons (relative to the size of A).
+_SPOT_RTOL = 1e-12
+
+
+def _system_on_grid(sys: PeriodicSystem, times: np.ndarray) -> np.ndarray:
+    """A(t) at ``times`` from the system's own callable ``sys.A``, never from its trig coefficients.
+
+    One call on the whole array when the callable broadcasts (shape (len(times), n, n), equal to
+    one-at-a-time calls at a few spread times); otherwise, or if anything differs, point by point.
+    """
+    n, N = sys.n, len(times)
+    evaluate: Callable[[Any], Any] = sys.A  # documented for one time; tried on the whole array
+    Ag: np.ndarray | None = None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            probe = times[:2]  # a cheap first try: most callables that fail, fail here
+            if np.shape(evaluate(probe)) == (len(probe), n, n):
+                Ag = np.asarray(evaluate(times), dtype=np.float64)
+    except Exception:  # a callable written for one time at a time: evaluate it that way
+        Ag = None
+    if Ag is not None and Ag.shape == (N, n, n) and np.all(np.isfinite(Ag)):
+        spots = np.unique(np.linspace(0, N - 1, _SPOT_CHECKS).astype(int))
+        ref = np.stack([sys.A(times[i]) for i in spots])
+        scale = 1.0 + float(np.abs(ref).max())
+        if np.allclose(Ag[spots], ref, rtol=0.0, atol=_SPOT_RTOL * scale):
+            return Ag
+    return np.stack([sys.A(tt) for tt in times])
+
+
 def verify_lyapunov(
     sys: PeriodicSystem, P: TrigPoly, alpha: float, degree: int | None = None,
     margin: float = 0.0, gamma: float | None = None,
@@ -303,7 +335,7 @@ def verify_lyapunov(
     theta = np.arange(n_grid) * (2 * math.pi / n_grid)
     Pg = Pm(theta)
     dPg = P.derivative().to_trig_matrix()(theta) * w
-    Ag = np.stack([sys.A(th / w) for th in theta])
+    Ag = _system_on_grid(sys, theta / w)
     Lg = -(np.transpose(Ag, (0, 2, 1)) @ Pg + Pg @ Ag + dPg + 2 * alpha * Pg)
     Lg = 0.5 * (Lg + np.transpose(Lg, (0, 2, 1)))
     margin_grid = float(np.linalg.eigvalsh(Lg)[:, 0].min())

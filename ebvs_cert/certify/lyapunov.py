@@ -25,22 +25,34 @@ import math
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import cvxpy as cp
 import numpy as np
+import scipy.sparse as sps
 
 from ..exceptions import CertificationError
 from .certificate import (
     VERIFY_GRID,
     LyapunovCertificate,
-    decay_poly,
     periodic_matrix,
     solve_status,
     verify_lyapunov,
 )
 from .ltv import FloquetResult, PeriodicSystem, floquet, require_trig
-from .trigsdp import MAX_SDP_COST, TrigPoly, check_sdp_size, gram_constraint, gram_side, sdp_cost
+from .trigsdp import (
+    MAX_SDP_COST,
+    TrigPoly,
+    basis_size,
+    check_sdp_size,
+    gram_operator,
+    gram_side,
+    gram_terms,
+    product_rule,
+    sdp_cost,
+    sym_index,
+)
 
 __all__ = [
     "LyapunovCertificate",
@@ -92,6 +104,84 @@ def check_lyapunov_size(n: int, degree: int, a_degree: int = 1, n_systems: int =
     check_sdp_size(sides(degree), n, what)
 
 
+def _gram_var(m: int, n: int) -> cp.Variable:
+    """A PSD Gram variable of half-degree m for an (n, n) polynomial."""
+    side = n * basis_size(m)
+    return cp.Variable((side, side), PSD=True)
+
+
+@lru_cache(maxsize=64)
+def _sym_expand(n: int, copies: int) -> Any:
+    """Sparse E: E @ p = [vec P_0, vec P_1, ...] (column-major) from their upper triangles p."""
+    tri = sym_index(n)
+    a, b = tri % n, tri // n
+    rows = np.concatenate([tri, (a * n + b)[a != b]])
+    cols = np.concatenate([np.arange(len(tri)), np.flatnonzero(a != b)])
+    E1 = sps.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n * n, len(tri)))
+    return sps.block_diag([E1] * copies, format="csr")
+
+
+def _rows(m: int, n: int) -> np.ndarray:
+    """The upper-triangle rows, within the full stack of :func:`gram_terms` (m) vec(L_q)."""
+    return (np.arange(gram_terms(m))[:, None] * (n * n) + sym_index(n)[None, :]).ravel()
+
+
+@lru_cache(maxsize=64)
+def _bound_maps(degree: int, n: int) -> tuple[Any, np.ndarray, int]:
+    """P(theta) on full vec(P_j) and I at theta^0, on the upper-triangle rows of its Gram basis.
+
+    Returns (S, e, m): S @ [vec P_j]_j gives the coefficients of P, e those of the constant I.
+    """
+    m = math.ceil(degree / 2)
+    nn, nq, nP = n * n, gram_terms(m), 2 * degree + 1
+    full = sps.csr_matrix((np.ones(nP * nn), (np.arange(nP * nn), np.arange(nP * nn))),
+                          shape=(nq * nn, nP * nn))
+    e = np.zeros(nq * nn)
+    e[:nn] = np.eye(n).reshape(-1, order="F")
+    rows = _rows(m, n)
+    return full[rows], e[rows], m
+
+
+def _decay_maps(A: TrigPoly, degree: int, n: int, w: float,
+                margin: float) -> tuple[Any, Any, np.ndarray, int]:
+    """L = -(A^T P + P A + w dP/dtheta + 2 alpha P) - margin I as K0 v + alpha K1 v + c.
+
+    v = [vec P_0, vec P_1, ...] (column-major). The same coefficients as
+    :func:`~ebvs_cert.certify.certificate.decay_poly`, by the product rule on vecs
+    (vec(A^T P) = (I kron A^T) vec P, vec(P A) = (A^T kron I) vec P), on the upper-triangle
+    rows of the Gram basis of half-degree m; returns (K0, K1, c, m).
+    """
+    nP, nn = 2 * degree + 1, n * n
+    keys = {0} | set(range(nP))
+    for i in A.coeffs:
+        for j in range(nP):
+            keys |= {k for k, _ in product_rule(i, j)} | {k for k, _ in product_rule(j, i)}
+    m = math.ceil(max((k + 1) // 2 for k in keys) / 2)
+    nq = gram_terms(m)
+    I, Inn = np.eye(n), np.eye(nn)
+    K0 = np.zeros((nq, nn, nP, nn))
+    for i, Ai in A.coeffs.items():
+        left, right = np.kron(I, Ai.T), np.kron(Ai.T, I)
+        for j in range(nP):
+            for k, wt in product_rule(i, j):  # A^T P
+                K0[k, :, j, :] -= wt * left
+            for k, wt in product_rule(j, i):  # P A
+                K0[k, :, j, :] -= wt * right
+    for j in range(1, nP):  # w dP/dtheta: cos k -> -k sin k, sin k -> k cos k
+        k = (j + 1) // 2
+        if j % 2 == 1:
+            K0[2 * k, :, j, :] -= w * (-k) * Inn
+        else:
+            K0[2 * k - 1, :, j, :] -= w * k * Inn
+    S, _, _ = _bound_maps(degree, n)
+    c = np.zeros(nq * nn)
+    c[:nn] = -margin * I.reshape(-1, order="F")
+    rows = _rows(m, n)
+    # -2 P: the first rows of this stack are those of P's own Gram basis (q-major order)
+    K1 = sps.vstack([-2.0 * S, sps.csr_matrix((len(rows) - S.shape[0], nP * nn))])
+    return sps.csr_matrix(K0.reshape(nq * nn, nP * nn)[rows]), sps.csr_matrix(K1), c[rows], m
+
+
 class PeriodicLyapunovProblem:
     """One compiled SDP for (system(s), degree); the rate alpha is a cvxpy Parameter.
 
@@ -99,6 +189,15 @@ class PeriodicLyapunovProblem:
     search costs one compilation and a few clarabel solves. Given several
     systems of the same period and size (the vertices of a parameter box),
     one common P(t) is sought for all of them.
+
+    The variables are the upper triangles of P_0, P_1, ... stacked in one vector
+    (``P_upper``; :meth:`P_coefficients` gives the matrices), the PSD Gram matrices
+    (``X_dec`` per system, ``X_low``, ``X_up``) and ``gamma``. All coefficient equalities
+    phi^T X phi = L are ONE affine constraint with sparse constant matrices built from
+    :func:`~ebvs_cert.certify.trigsdp.product_rule` (the upper-triangle rows; the lower ones
+    repeat them), so cvxpy compiles a handful of large sparse products instead of hundreds of
+    small expression trees. Verification recomputes every L with :class:`TrigPoly` arithmetic,
+    independently of these matrices.
 
     Parameters
     ----------
@@ -142,22 +241,61 @@ class PeriodicLyapunovProblem:
         self.margin = float(margin)
         self.w = 2 * math.pi / ref.period
         self.alpha = cp.Parameter(name="alpha")
-        self.Pvars = {i: cp.Variable((n, n), symmetric=True, name=f"P{i}")
-                      for i in range(2 * self.degree + 1)}
-        P = TrigPoly(dict(self.Pvars), (n, n))
         self.gamma = cp.Variable(name="gamma")
-        I = np.eye(n)
-        cons: list[cp.Constraint] = []
+        # P_0, P_1, ... (2 N + 1 symmetric coefficients) as one vector of their upper triangles
+        nP = 2 * self.degree + 1
+        self.P_upper = cp.Variable(nP * n * (n + 1) // 2, name="P")
+        self._expand = _sym_expand(n, nP)
+        # every coefficient equality phi^T X phi = L of every Gram matrix X is a row of ONE sparse
+        # affine constraint G [vec X]_X = K0 p + alpha K1 p + c + gamma e; upper-triangle rows only
+        # (L and X are symmetric, the lower rows repeat them)
+        grams, K0s, K1s, cs, es = [], [], [], [], []
         self.X_dec: list[tuple[cp.Variable, int]] = []
         for tm in trigs:
-            A = TrigPoly.from_trig_matrix(tm)
-            L = decay_poly(A, P, self.w, self.alpha).add_constant(-self.margin * I)
-            X, c, m = gram_constraint(L, n)
-            self.X_dec.append((X, m))
-            cons += c
-        self.X_low, c2, self.m_low = gram_constraint(P.add_constant(-I), n)
-        self.X_up, c3, self.m_up = gram_constraint((-P).add_constant(self.gamma * I), n)
-        self.problem = cp.Problem(cp.Minimize(self.gamma), cons + c2 + c3)
+            K0, K1, c, m = _decay_maps(TrigPoly.from_trig_matrix(tm), self.degree, n, self.w, self.margin)
+            self.X_dec.append((_gram_var(m, n), m))
+            grams.append(m)
+            K0s.append(K0)
+            K1s.append(K1)
+            cs.append(c)
+            es.append(np.zeros_like(c))
+        S, e, self.m_low = _bound_maps(self.degree, n)
+        self.m_up = self.m_low
+        self.X_low, self.X_up = _gram_var(self.m_low, n), _gram_var(self.m_up, n)
+        grams += [self.m_low, self.m_up]
+        zero = sps.csr_matrix(S.shape)
+        K0s += [S, -S]        # P - I, gamma I - P
+        K1s += [zero, zero]
+        cs += [-e, np.zeros_like(e)]
+        es += [np.zeros_like(e), e]
+        G = sps.block_diag([gram_operator(m, n, upper=True) for m in grams], format="csr")
+        E = self._expand
+        K0 = (sps.vstack(K0s) @ E).tocsr()
+        K1 = (sps.vstack(K1s) @ E).tocsr()
+        x = cp.hstack([cp.vec(X, order="F") for X in (*(X for X, _ in self.X_dec), self.X_low, self.X_up)])
+        p = self.P_upper
+        con = G @ x == K0 @ p + self.alpha * (K1 @ p) + np.concatenate(cs) + self.gamma * np.concatenate(es)
+        self.problem = cp.Problem(cp.Minimize(self.gamma), [con])
+
+    def P_coefficients(self) -> dict[int, np.ndarray]:
+        """The solver's P_0, P_1, ... (basis index 0 -> 1, 2k-1 -> cos k theta, 2k -> sin k theta).
+
+        Returns
+        -------
+        dict of int to numpy.ndarray
+            Symmetric (n, n) coefficients from the last solve.
+
+        Raises
+        ------
+        CertificationError
+            If no solve has given a value yet.
+        """
+        if self.P_upper.value is None:
+            raise CertificationError("no P(theta) yet: solve the problem first")
+        n = self.sys.n
+        full = self._expand @ np.asarray(self.P_upper.value, dtype=float)
+        return {j: full[j * n * n:(j + 1) * n * n].reshape((n, n), order="F")
+                for j in range(2 * self.degree + 1)}
 
     def solve(self, alpha: float, verify_grid: int = VERIFY_GRID) -> LyapunovCertificate:
         """Solve at rate ``alpha`` and verify the result independently.
@@ -189,7 +327,7 @@ class PeriodicLyapunovProblem:
                 status=f"not certified at alpha = {alpha:.6g}: solver status '{status}' ({why})",
                 period=self.sys.period,
             )
-        P = TrigPoly({i: v.value for i, v in self.Pvars.items()}, (self.sys.n, self.sys.n)).value()
+        P = TrigPoly(self.P_coefficients(), (self.sys.n, self.sys.n)).value()
         certs = []
         gamma = float(np.asarray(self.gamma.value))
         for s, (X, m) in zip(self.systems, self.X_dec):

@@ -16,7 +16,10 @@ trace parameterisation in a real basis.
 
 Coefficients are stored by basis index: 0 -> 1, 2k-1 -> cos k theta,
 2k -> sin k theta. The same code serves numpy arrays (verification) and cvxpy
-expressions (the SDP), so both sides use one product rule.
+expressions (the SDP), so both sides use one product rule. For the SDP the
+coefficient equalities are one vectorised constraint with a sparse constant
+matrix (:func:`gram_operator` acting on vec(X)) rather than one small
+expression per coefficient: cvxpy compiles that several times faster.
 """
 
 from __future__ import annotations
@@ -37,6 +40,9 @@ __all__ = [
     "product_rule",
     "TrigPoly",
     "gram_constraint",
+    "gram_operator",
+    "gram_terms",
+    "sym_index",
     "gram_residual",
     "gram_lower_bound",
     "trig_of_matrix",
@@ -375,8 +381,85 @@ def _gram_maps(m: int, n: int) -> tuple[dict[int, np.ndarray], np.ndarray]:
     return {q: np.kron(e, ones) for q, e in E.items()}, R
 
 
+def sym_index(n: int) -> np.ndarray:
+    """Positions of the upper triangle (a <= b) of an (n, n) matrix in its column-major vec.
+
+    Parameters
+    ----------
+    n : int
+        The size.
+
+    Returns
+    -------
+    numpy.ndarray
+        n (n + 1) / 2 indices b n + a, column by column.
+    """
+    return np.array([b * n + a for b in range(n) for a in range(b + 1)], dtype=int)
+
+
+def gram_terms(m: int) -> int:
+    """Number of basis coefficients of phi^T X phi for a Gram basis of half-degree m.
+
+    Parameters
+    ----------
+    m : int
+        Half-degree of the Gram basis.
+
+    Returns
+    -------
+    int
+        4 m + 1 (harmonics 0 .. 2 m).
+    """
+    return basis_size(2 * m)
+
+
+@lru_cache(maxsize=64)
+def gram_operator(m: int, n: int, upper: bool = False) -> Any:
+    """The coefficients of phi^T X phi as one sparse matrix acting on vec(X).
+
+    Row q n^2 + b n + a of ``G @ vec(X)`` (column-major vec) is entry (a, b) of the coefficient
+    of basis function q = 0 .. 4 m, the same sum R^T (kron(E_q, 1) * X) R that
+    :func:`gram_residual` evaluates; with ``upper`` only the entries a <= b are kept
+    (:func:`sym_index` within each q), which for symmetric X and L drops exact duplicates.
+
+    Parameters
+    ----------
+    m : int
+        Half-degree of the Gram basis.
+    n : int
+        Size of the polynomial.
+    upper : bool
+        Keep only the upper-triangle rows.
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix
+        Shape (:func:`gram_terms` (m) r, side^2) with r = n^2, or n (n + 1) / 2 with ``upper``.
+    """
+    import scipy.sparse as sps
+
+    nb = basis_size(m)
+    side = n * nb
+    rows_ab = sym_index(n) if upper else np.arange(n * n)
+    a, b = rows_ab % n, rows_ab // n
+    nr = len(rows_ab)
+    rr, cc, vv = [], [], []
+    for i in range(nb):
+        for j in range(nb):
+            for q, w in product_rule(i, j):
+                rr.append(q * nr + np.arange(nr))
+                cc.append((j * n + b) * side + (i * n + a))
+                vv.append(np.full(nr, w))
+    G = sps.coo_matrix((np.concatenate(vv), (np.concatenate(rr), np.concatenate(cc))),
+                       shape=(gram_terms(m) * nr, side * side))
+    return G.tocsr()
+
+
 def gram_constraint(L: TrigPoly, n: int) -> tuple[cp.Variable, list[cp.Constraint], int]:
     """Constraints proving L(theta) >= 0 for every theta (matrix Fejer-Riesz).
+
+    All coefficient equalities are one vectorised constraint ``G vec(X) == [vec(L_q)]_q`` with
+    the sparse :func:`gram_operator` G.
 
     Parameters
     ----------
@@ -392,17 +475,21 @@ def gram_constraint(L: TrigPoly, n: int) -> tuple[cp.Variable, list[cp.Constrain
         half-degree m = ceil(D / 2).
     """
     m = math.ceil(L.degree / 2)
-    maps, R = _gram_maps(m, n)
-    X = cp.Variable((n * basis_size(m), n * basis_size(m)), PSD=True)
-    cons = []
-    zero = np.zeros((n, n))
-    for q, W in maps.items():
-        lhs = R.T @ cp.multiply(W, X) @ R
-        cons.append(lhs == L.coeffs.get(q, zero))
+    nq = gram_terms(m)
     for q in L.coeffs:
-        if q not in maps:  # cannot happen: degree of the Gram covers L
+        if not 0 <= q < nq:  # cannot happen: degree of the Gram covers L
             raise AssertionError("Gram basis too small")
-    return X, cons, m
+    side = n * basis_size(m)
+    X = cp.Variable((side, side), PSD=True)
+    zero = np.zeros(n * n)
+    pieces = [L.coeffs.get(q, zero) for q in range(nq)]
+    if any(isinstance(v, cp.Expression) for v in pieces):
+        rhs: Any = cp.hstack([cp.vec(v, order="F") if isinstance(v, cp.Expression)
+                              else np.asarray(v, dtype=float).reshape(-1, order="F") for v in pieces])
+    else:
+        rhs = np.concatenate([np.asarray(v, dtype=float).reshape(-1, order="F") for v in pieces])
+    G = gram_operator(m, n)
+    return X, [G @ cp.vec(X, order="F") == rhs], m
 
 
 def gram_residual(L: TrigPoly, X: np.ndarray, m: int, n: int) -> float:

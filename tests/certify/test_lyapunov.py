@@ -109,6 +109,23 @@ def test_verification_rejects_perturbed_P(paper_sys):
     assert verify_lyapunov(paper_sys, P, 0.169, degree=4, n_grid=1 << 16).margin_grid > 0
 
 
+#: A(t) on the grid, one call on the array against one time at a time
+GRID_ATOL = 1e-12
+
+
+def test_grid_check_falls_back_to_pointwise_A():
+    """The grid check evaluates sys.A itself; a callable that answers arrays wrongly (but single
+    times rightly) is caught by the spot checks and evaluated point by point."""
+    good = PeriodicSystem.from_fourier([[-1.0, 0.5], [0.0, -2.0]], [[[0.3, 0.0], [0.2, 0.1]]],
+                                       [[[0.0, 0.4], [0.0, 0.0]]], period=2.0)
+    tricky = PeriodicSystem(lambda tt: good.A(tt) * (1.0 if np.ndim(tt) == 0 else 2.0), 2.0, trig=good.trig)
+    P = TrigPoly({0: np.eye(2)}, (2, 2))
+    ref = verify_lyapunov(good, P, 0.1, n_grid=256).margin_grid
+    assert verify_lyapunov(tricky, P, 0.1, n_grid=256).margin_grid == pytest.approx(ref, abs=GRID_ATOL)
+    doubled = PeriodicSystem(lambda tt: 2.0 * good.A(tt), 2.0, trig=good.trig)
+    assert verify_lyapunov(doubled, P, 0.1, n_grid=256).margin_grid != pytest.approx(ref, abs=1e-3)
+
+
 #: The soundness sweep: 500 random systems in chunks that pytest-xdist spreads over workers.
 SOUNDNESS_SYSTEMS = 500
 SOUNDNESS_CHUNKS = 10

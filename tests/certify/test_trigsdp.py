@@ -16,9 +16,12 @@ from ebvs_cert.certify.trigsdp import (
     check_sdp_size,
     gram_constraint,
     gram_lower_bound,
+    gram_operator,
     gram_side,
+    gram_terms,
     product_rule,
     sdp_cost,
+    sym_index,
 )
 from ebvs_cert.exceptions import ConfigError
 
@@ -78,6 +81,23 @@ def test_gram_lower_bound_is_a_lower_bound():
     true_min = np.linalg.eigvalsh(L.to_trig_matrix()(np.linspace(0, 2 * math.pi, 20001)))[:, 0].min()
     assert 0 < lb <= true_min
     assert gram_side(L.degree, n) == X.shape[0]
+
+
+@pytest.mark.parametrize(("m", "n"), [(0, 2), (1, 2), (2, 3)])
+def test_gram_operator_is_phi_X_phi(m, n):
+    """G vec(X) holds the basis coefficients of phi(theta)^T X phi(theta), evaluated with numpy; the
+    upper-triangle operator keeps exactly the rows a <= b of each coefficient."""
+    rng = np.random.default_rng(3)
+    side = gram_side(2 * m, n)
+    X = rng.normal(size=(side, side))
+    X = X + X.T
+    x = X.reshape(-1, order="F")
+    C = (gram_operator(m, n) @ x).reshape(gram_terms(m), n * n)
+    lhs = sum(np.multiply.outer(_basis(q, THETA), C[q].reshape(n, n, order="F")) for q in range(len(C)))
+    phi = np.stack([np.kron(np.array([_basis(i, th) for i in range(basis_size(m))])[:, None], np.eye(n))
+                    for th in THETA])
+    assert np.allclose(lhs, np.transpose(phi, (0, 2, 1)) @ X @ phi, atol=EVAL_ATOL)
+    assert np.array_equal(gram_operator(m, n, upper=True) @ x, C[:, sym_index(n)].ravel())
 
 
 def test_sdp_cost_grows_and_caps():
