@@ -177,3 +177,13 @@ def test_window_not_dividing_the_period_is_not_certified(paper):
     c = certify_sampled_loop(paper.replace(control={"dt": 0.0047}))
     assert not c.certified and c.certified_rate is None
     assert "does not divide the orbit's period" in c.status and "choose dt" in c.status
+
+
+def test_worst_phase_found_against_a_dense_sweep(paper):
+    """The reported exact rate (8 phases + golden section) is the minimum over 200 phases."""
+    loop = SampledLoop(paper)
+    dt = paper.control.dt
+    dense = min(loop.analyse(p).rate for p in np.linspace(0.0, dt, 200, endpoint=False))
+    c = certify_sampled_loop(paper, iss=False)
+    assert c.floquet_rate <= dense * (1 + 1e-6)
+    assert c.floquet_rate == pytest.approx(dense, rel=1e-4)
