@@ -303,6 +303,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--truth", required=True, help="CSV with a header and columns t_us, x_m")
     s.add_argument("--median", type=_int_at_least(1), default=5, help="median filter length in windows (odd)")
     s.add_argument("--out", metavar="SETUP.toml", help="write the setup with the constants")
+    s.add_argument("--error-bound", action="store_true",
+                   help="with --out: also write the largest per-window estimation errors measured as "
+                        "[iss] eps_q, eps_l (the error bound of certify's radii)")
     s.add_argument("--json", action="store_true", help=_JSON_HELP)
     _handler(s, "runtime", "cmd_calibrate")
 

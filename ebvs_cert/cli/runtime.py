@@ -92,12 +92,14 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     """Identify alpha_q, alpha_l from a recording with ground truth; optionally write the setup.
 
     ``--out`` is written by :func:`ebvs_cert.setup.write_setup`: the fields that differ from
-    the paper's setup (those of ``--config`` and the two constants).
+    the paper's setup (those of ``--config`` and the two constants); with ``--error-bound``
+    also ``[iss] eps_q, eps_l``, the largest per-window errors measured, which
+    ``certify`` then uses for the radii.
 
     Parameters
     ----------
     args : argparse.Namespace
-        ``config``, ``events``, ``truth``, ``median``, ``out`` and ``json``.
+        ``config``, ``events``, ``truth``, ``median``, ``out``, ``error_bound`` and ``json``.
 
     Returns
     -------
@@ -112,7 +114,10 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         aq, al, stats = calibrate_from_recording(setup, args.events, t_us, x_m, median=args.median)
     out: dict[str, Any] = {"alpha_q": aq, "alpha_l": al, **stats}
     if args.out:
-        write_setup(args.out, setup.replace(control={"alpha_q": aq, "alpha_l": al}), only_changed=True)
+        changes: dict[str, Any] = {"control": {"alpha_q": aq, "alpha_l": al}}
+        if args.error_bound:  # the measured per-window errors as the radii's error bound
+            changes["iss"] = {"eps_q": stats["max_window_error_q"], "eps_l": stats["max_window_error_l"]}
+        write_setup(args.out, setup.replace(**changes), only_changed=True)
         out["written"] = args.out
     report(args, "calibration", out)
     return 0

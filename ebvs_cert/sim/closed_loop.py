@@ -349,9 +349,8 @@ def simulate(setup: Setup | None = None, cfg: SimConfig | None = None,
             return 0.0
         return cfg.target_offset * (1.0 if int(t // cfg.target_switch) % 2 == 0 else -1.0)
 
-    T_out = np.empty(n)
-    X, V, Uc, XV, VH, TG = (np.empty(n) for _ in range(6))
-    counts = np.zeros((n, 2), dtype=np.int64)
+    rows: list[tuple[float, float, float, float, float, float, float]] = []  # t, x, v, u, xv_hat, v_hat, c
+    count_rows: list[tuple[int, int]] = []
     bt, bx, bv = np.empty(nsub + 1), np.empty(nsub + 1), np.empty(nsub + 1)
     x = cfg.x0
     v = setup.orbit.a * setup.orbit.omega if cfg.v0 is None else cfg.v0
@@ -365,10 +364,13 @@ def simulate(setup: Setup | None = None, cfg: SimConfig | None = None,
         from tqdm.auto import tqdm
 
         it = tqdm(it, desc="simulate", unit="window", leave=False)
+    advance = cam.advance if cam is not None else None
+    switching = cfg.target_switch is not None
+    beta = pl.beta
     t_wall = time.perf_counter()
     for k in it:
         t0 = k * dt
-        c = target(t0)
+        c = target(t0) if switching else 0.0
         if cfg.ideal:
             xv_hat, v_hat = (x - c) * v, v
         u = law(t0, xv_hat, v_hat)
@@ -376,15 +378,15 @@ def simulate(setup: Setup | None = None, cfg: SimConfig | None = None,
             u = min(max(u, -u_max), u_max)
         if not math.isfinite(u):
             raise SimulationError(f"controller returned {u} at t = {t0:.3f} s")
-        T_out[k], X[k], V[k], Uc[k], XV[k], VH[k], TG[k] = t0, x, v, u, xv_hat, v_hat, c
+        rows.append((t0, x, v, u, xv_hat, v_hat, c))
         x_start = x - c
-        x, v = rk4_window(x, v, u, t0, dt, nsub, pf, pb, pl.beta, bt, bx, bv)
+        x, v = rk4_window(x, v, u, t0, dt, nsub, pf, pb, beta, bt, bx, bv)
         if not (math.isfinite(x) and math.isfinite(v)) or abs(x) > DIVERGED_X:
             raise SimulationError(f"the closed loop diverged at t = {t0:.2f} s (x = {x:.3g} m)")
-        if cam is not None or window:
-            if cam is not None:
-                nq, nl = cam.advance(bt, bx - np.array([target(s) for s in bt]) if cfg.target_switch else bx)
-                counts[k] = (nq, nl)
+        if advance is not None or window:
+            if advance is not None:
+                nq, nl = advance(bt, bx - np.array([target(s) for s in bt]) if switching else bx)
+                count_rows.append((nq, nl))
                 hist_q.append(nq)
                 hist_l.append(nl)
             else:  # what exact counts measure: the window averages of x xdot and xdot
@@ -392,11 +394,14 @@ def simulate(setup: Setup | None = None, cfg: SimConfig | None = None,
                 hist_q.append((x_end * x_end - x_start * x_start) / (2 * dt))
                 hist_l.append((x_end - x_start) / dt)
             if len(hist_q) > m:
-                hist_q.pop(0)
-                hist_l.pop(0)
+                del hist_q[0], hist_l[0]
             xv_hat = scale_q * _median(hist_q)
             v_hat = scale_l * _median(hist_l)
     wall = time.perf_counter() - t_wall
+    T_out, X, V, Uc, XV, VH, TG = np.array(rows, dtype=float).reshape(n, 7).T.copy()
+    counts = np.zeros((n, 2), dtype=np.int64)
+    if count_rows:
+        counts[:] = count_rows
     x_rel = X - TG
     metrics = orbit_metrics(T_out, x_rel, V, setup.orbit.a, setup.orbit.omega)
     return SimulationResult(

@@ -9,8 +9,9 @@ crossing time (not rounded to the step). Non-idealities, each optional:
 * per-pixel threshold mismatch: C_on, C_off ~ N(C, (mismatch C)^2), clipped to >= 0.1 C;
 * refractory period: after an event the pixel waits; a crossing during the
   wait fires at its end (the level is not lost);
-* shot noise: Poisson events at ``shot_rate`` per pixel (random polarity),
-  not moving the reference;
+* shot noise: Poisson events at ``shot_rate`` per pixel (uniform pixel, random
+  polarity), not moving the reference; one stream per kernel, drawn ahead in blocks and
+  cut into the windows (the same events whatever the windows and whether they are stored);
 * leak: the reference drifts down at ``leak_rate * C`` per second, giving ON
   events at about ``leak_rate`` per pixel;
 * monitor: 8-bit quantisation and display gamma of exp(f).
@@ -20,8 +21,9 @@ relative here to the camera's threshold C; refractory 0.5 ms) with shot noise
 0.5 Hz and leak 0.1 Hz per pixel;
 :meth:`DvsParams.ideal` turns every non-ideality off.
 
-The per-pixel loop is compiled by numba; events come out as a numpy
-structured array with fields t (us), x, y (sensor pixel), p (+1 / -1).
+The per-pixel loop is compiled by numba, one call per window and kernel; pixels that
+cannot fire in the window get the leak only (see :func:`_window_events`). Events come out
+as a numpy structured array with fields t (us), x, y (sensor pixel), p (+1 / -1).
 """
 
 from __future__ import annotations
@@ -44,6 +46,11 @@ __all__ = ["DvsParams", "KernelSensor", "DvsCamera"]
 MIN_THRESHOLD = 0.1
 #: Samples of the pattern used to find its brightest value (monitor model).
 F_MAX_SAMPLES = 4001
+#: Fewest shot-noise events drawn ahead at a time.
+NOISE_BLOCK = 1024
+#: A window starting this much [s] before the last one ended restarts the noise stream (the
+#: windows of a run meet up to rounding).
+CLOCK_SLACK = 1e-9
 
 
 @dataclass(frozen=True)
@@ -91,59 +98,157 @@ class DvsParams:
 
 
 @numba.njit(cache=True)
-def _pixel_events(L0, L1, col_of_pixel, t0, t1, ref, c_on, c_off, t_last, refr, leak,
-                  ev_t, ev_pix, ev_p, n_ev):
-    """Advance every pixel from t0 to t1; append events; return (n_ev, net count)."""
-    net = 0
+def _window_events(L, times, col_of_pixel, ref, c_on, c_off, t_last, refr, leak, ev_t, ev_pix, ev_p, ev_k, store,
+                   work, cand, noise_t, noise_pix, noise_p, noise_pos):
+    """One window of every pixel, and the shot noise in it, in one compiled call.
+
+    The rule per sub-interval [times[k], times[k + 1]] and pixel: the reference moves down
+    by the leak, then the pixel fires while the level at the sub-interval's end is a
+    threshold away from the reference (the event at the interpolated crossing time, delayed
+    to the end of the refractory period or, past the sub-interval's end, left to the next).
+
+    Most pixels fire nothing in a window: the reference only falls between events (by the
+    leak), so a pixel whose reference at the window's end is more than its ON threshold below
+    every level of its column, and whose reference at the start is less than its OFF
+    threshold above every level, cannot fire. It gets the leak's subtractions only, in the
+    same order, so its reference is bit-identical. The others go through the sub-intervals
+    pixel by pixel; their events come out sub-interval by sub-interval, pixels in order
+    (as advancing every pixel through every sub-interval gives them).
+
+    ``work`` holds K + 2 nu + npix floats (leak steps, column maxima and minima, references
+    at the window's end), ``cand`` npix + K integers (candidates, events per sub-interval),
+    ``ev_k`` each stored event's sub-interval (then its place). The noise events of the
+    stream from ``noise_pos[0]`` inside [times[0], times[-1]) follow the pixels' events
+    (``noise_pos`` moves past them). Pixel p's column is ``col_of_pixel[p]``. Returns
+    (pixel events, noise events, net count).
+    """
+    K = times.shape[0] - 1
+    npix = ref.shape[0]
+    nu = L.shape[1]
     cap = ev_t.shape[0]
-    span = t1 - t0
-    for p in range(ref.shape[0]):
-        c = col_of_pixel[p]
-        l0 = L0[c]
-        l1 = L1[c]
-        dl = l1 - l0
-        ref[p] -= leak * span
-        while True:
-            if l1 - ref[p] >= c_on[p]:
-                level = ref[p] + c_on[p]
-                pol = 1
-            elif ref[p] - l1 >= c_off[p]:
-                level = ref[p] - c_off[p]
-                pol = -1
-            else:
-                break
-            if dl != 0.0:
-                tc = t0 + (level - l0) / dl * span
-                if tc < t0:
-                    tc = t0
-                elif tc > t1:
-                    tc = t1
-            else:
-                tc = t0
-            te = max(tc, t_last[p] + refr)
-            if te > t1:
-                break  # refractory: the crossing waits for the next interval
-            ref[p] = level
-            t_last[p] = te
-            net += pol
-            if n_ev < cap:
-                ev_t[n_ev] = te
-                ev_pix[n_ev] = p
-                ev_p[n_ev] = pol
-            n_ev += 1
-    return n_ev, net
-
-
-@numba.njit(cache=True)
-def _window_events(L, times, col_of_pixel, ref, c_on, c_off, t_last, refr, leak, ev_t, ev_pix, ev_p):
-    """All sub-intervals of one window in one compiled call; returns (n_events, net count)."""
+    dk = work[:K]
+    l_max = work[K:K + nu]
+    l_min = work[K + nu:K + 2 * nu]
+    ref_end = work[K + 2 * nu:K + 2 * nu + npix]
+    per_k = cand[npix:npix + K]
+    screen = True
+    for k in range(K):
+        d = leak * (times[k + 1] - times[k])
+        dk[k] = d
+        per_k[k] = 0
+        if not d >= 0.0:  # a rising reference: no screening
+            screen = False
     n_ev = 0
     net = 0
-    for k in range(times.shape[0] - 1):
-        n_ev, d = _pixel_events(L[k], L[k + 1], col_of_pixel, times[k], times[k + 1], ref, c_on, c_off,
-                                t_last, refr, leak, ev_t, ev_pix, ev_p, n_ev)
-        net += d
-    return n_ev, net
+    for c in range(nu):  # each column's range of the levels the sub-intervals test
+        l_max[c] = L[1, c] if K > 0 else 0.0
+        l_min[c] = l_max[c]
+    for k in range(2, K + 1):
+        for c in range(nu):
+            v = L[k, c]
+            l_max[c] = max(l_max[c], v)
+            l_min[c] = min(l_min[c], v)
+    for p in range(npix):
+        ref_end[p] = ref[p]
+    for k in range(K):  # the leak alone, every pixel
+        d = dk[k]
+        for p in range(npix):
+            ref_end[p] -= d
+    nc = 0
+    for p in range(npix):
+        c = col_of_pixel[p]
+        r0 = ref[p]
+        r1 = ref_end[p]
+        fire = (l_max[c] - r1 >= c_on[p]) | (r0 - l_min[c] >= c_off[p]) | (not screen)
+        cand[nc] = p
+        nc += fire
+        ref[p] = r0 if fire else r1
+    for i in range(nc):
+        p = cand[i]
+        c = col_of_pixel[p]
+        r = ref[p]
+        con = c_on[p]
+        coff = c_off[p]
+        tl = t_last[p]
+        for k in range(K):
+            r -= dk[k]
+            l1 = L[k + 1, c]
+            if l1 - r >= con or r - l1 >= coff:
+                t0 = times[k]
+                t1 = times[k + 1]
+                span = t1 - t0
+                l0 = L[k, c]
+                dl = l1 - l0
+                while True:
+                    if l1 - r >= con:
+                        level, pol = r + con, 1
+                    elif r - l1 >= coff:
+                        level, pol = r - coff, -1
+                    else:
+                        break
+                    if dl != 0.0:
+                        tc = t0 + (level - l0) / dl * span
+                        if tc < t0:
+                            tc = t0
+                        elif tc > t1:
+                            tc = t1
+                    else:
+                        tc = t0
+                    te = max(tc, tl + refr)
+                    if te > t1:
+                        break  # refractory: the crossing waits for the next interval
+                    r = level
+                    tl = te
+                    net += pol
+                    if store and n_ev < cap:
+                        ev_t[n_ev] = te
+                        ev_pix[n_ev] = p
+                        ev_p[n_ev] = pol
+                        ev_k[n_ev] = k
+                        per_k[k] += 1
+                    n_ev += 1
+        ref[p] = r
+        t_last[p] = tl
+    if store and n_ev <= cap and n_ev > 0:  # sub-interval by sub-interval, pixels in order (stable)
+        start = 0
+        for k in range(K):
+            m = per_k[k]
+            per_k[k] = start
+            start += m
+        for j in range(n_ev):  # each event's place, marked not moved yet (negative)
+            k = ev_k[j]
+            ev_k[j] = -1 - per_k[k]
+            per_k[k] += 1
+        for j in range(n_ev):  # move along the permutation's cycles, in place
+            if ev_k[j] >= 0:
+                continue
+            tj, pj, sj = ev_t[j], ev_pix[j], ev_p[j]
+            q = -1 - ev_k[j]
+            ev_k[j] = q
+            while q != j:
+                ev_t[q], tj = tj, ev_t[q]
+                ev_pix[q], pj = pj, ev_pix[q]
+                ev_p[q], sj = sj, ev_p[q]
+                nq = -1 - ev_k[q]
+                ev_k[q] = nq
+                q = nq
+            ev_t[j], ev_pix[j], ev_p[j] = tj, pj, sj
+    n_nz = 0
+    j = noise_pos[0]
+    t_start = times[0]
+    t_end = times[K]
+    while j < noise_t.shape[0] and noise_t[j] < t_end:
+        if noise_t[j] >= t_start:
+            net += noise_p[j]
+            m = n_ev + n_nz
+            if store and m < cap:
+                ev_t[m] = noise_t[j]
+                ev_pix[m] = noise_pix[j]
+                ev_p[m] = noise_p[j]
+            n_nz += 1
+        j += 1
+    noise_pos[0] = j
+    return n_ev, n_nz, net
 
 
 class KernelSensor:
@@ -175,8 +280,11 @@ class KernelSensor:
         self.x0, self.y0, _, _ = kernel.pixel_box(camera)
         f = pattern.numeric_expr()
         fn = sp.lambdify(U, f, "numpy")
+        self._fn = fn
         self._f: Callable[[np.ndarray], np.ndarray] = lambda s: np.asarray(fn(s) + 0 * s, dtype=float)
         self.u_cols = kernel.column_u()
+        self._u_row = self.u_cols[None, :]
+        self._u_first, self._u_last = float(self.u_cols.min()), float(self.u_cols.max())
         self.g = camera.fx / camera.Z
         n = kernel.nu * kernel.nv
         self.col_of_pixel = np.tile(np.arange(kernel.nu), kernel.nv).astype(np.int64)
@@ -193,6 +301,7 @@ class KernelSensor:
         self._started = False
         self._last_L = np.full(kernel.nu, math.nan)
         self._fmax: float | None = None
+        self._monitor = params.quantize_8bit or params.gamma is not None
         self.leak = params.leak_rate * C
         self.rng = rng
         self.store = store_events
@@ -200,6 +309,17 @@ class KernelSensor:
         self._ev_t = np.empty(cap)
         self._ev_pix = np.empty(cap, np.int64)
         self._ev_p = np.empty(cap, np.int8)
+        self._ev_k = np.empty(cap, np.int32)
+        self._work = np.empty(0)  # work arrays of the compiled window, sized by the first window
+        self._cand = np.empty(0, np.int64)
+        # shot noise: one Poisson stream of (time, pixel, polarity), drawn ahead in blocks
+        self._nz_rate = params.shot_rate * n
+        self._nz_t = np.empty(0)
+        self._nz_pix = np.empty(0, np.int64)
+        self._nz_p = np.empty(0, np.int8)
+        self._nz_pos = np.zeros(1, np.int64)
+        self._nz_end = -math.inf  # the stream is drawn up to here
+        self._clock = -math.inf  # end of the last window
         self._chunks: list[np.ndarray] = []
         self.total_events = 0
         self._ulo, self._uhi = pattern.u_range
@@ -224,15 +344,27 @@ class KernelSensor:
         ConfigError
             If a column sees past the pattern's range.
         """
-        u = self.u_cols[None, :] - self.g * np.asarray(x_rel, dtype=float)[:, None]
-        if u.min() < self._ulo or u.max() > self._uhi:
+        x = np.asarray(x_rel, dtype=float)
+        shift = self.g * x
+        self._check_range(x, float(shift.min()), float(shift.max()))
+        return self._levels(self._u_row - shift[:, None])
+
+    def _check_range(self, x: np.ndarray, shift_min: float, shift_max: float) -> None:
+        # the smallest (largest) u is the first (last) column minus the largest (smallest) shift:
+        # rounding is monotone, so this is exactly the extreme of the rounded differences
+        if self._u_first - shift_max < self._ulo or self._u_last - shift_min > self._uhi:
             raise ConfigError(
                 f"the kernel sees columns outside the pattern's range {self.pattern.u_range} px "
-                f"(robot at x = {float(np.max(np.abs(x_rel))):.3f} m); widen the pattern or reduce the motion"
+                f"(robot at x = {float(np.max(np.abs(x))):.3f} m); widen the pattern or reduce the motion"
             )
-        L = self._f(u)
-        p = self.params
-        if p.quantize_8bit or p.gamma is not None:
+
+    def _levels(self, u: np.ndarray) -> np.ndarray:
+        """The pattern's log intensity at columns u, through the monitor model."""
+        L = self._fn(u)
+        if not (isinstance(L, np.ndarray) and L.dtype == np.float64 and L.shape == u.shape):
+            L = self._f(u)  # a constant or integer expression: broadcast, as floats
+        if self._monitor:
+            p = self.params
             gam = p.gamma or 1.0
             # monitor pixel value for luminance exp(f) (max of the pattern's range -> 255)
             I = np.exp(L - self._f_max())
@@ -285,41 +417,63 @@ class KernelSensor:
         """
         if not self._started:
             raise SimulationError("KernelSensor.advance before start(): set the reference levels first")
-        L = self.log_intensity(x_rel)
+        return self._advance_levels(np.asarray(times, dtype=float), self.log_intensity(x_rel))
+
+    def _advance_levels(self, times: np.ndarray, L: np.ndarray) -> int:
+        """:meth:`advance` from the window's log intensities (len(times), nu)."""
         self._last_L = L[-1]
-        n_ev, net_total = _window_events(np.ascontiguousarray(L), np.asarray(times, dtype=float),
-                                         self.col_of_pixel, self.ref, self.c_on, self.c_off, self.t_last,
-                                         self.params.refractory, self.leak, self._ev_t, self._ev_pix,
-                                         self._ev_p)
-        if self.store and n_ev > self._ev_t.shape[0]:
-            raise ConfigError("event buffer overflow: raise the capacity or the window rate")
-        noise = self._shot_noise(times[0], times[-1])
-        net_total += int(noise["p"].sum()) if len(noise) else 0
+        n_pix = self.ref.shape[0]
+        t0, t1 = float(times[0]), float(times[-1])
+        if self._nz_rate > 0 and (t0 < self._clock - CLOCK_SLACK or t0 > self._nz_end or t1 > self._nz_end):
+            self._draw_noise(t0, t1)
+        self._clock = t1
+        if self._cand.shape[0] != n_pix + len(times) - 1:
+            self._work = np.empty(len(times) - 1 + 2 * self.kernel.nu + n_pix)
+            self._cand = np.empty(n_pix + len(times) - 1, np.int64)
+        n_ev, n_nz, net = _window_events(
+            L if L.flags.c_contiguous else np.ascontiguousarray(L), times, self.col_of_pixel, self.ref, self.c_on,
+            self.c_off, self.t_last, self.params.refractory, self.leak, self._ev_t, self._ev_pix, self._ev_p,
+            self._ev_k, self.store, self._work, self._cand, self._nz_t, self._nz_pix, self._nz_p, self._nz_pos)
+        n = n_ev + n_nz
         if self.store:
-            ev = np.empty(n_ev, EVENT_DTYPE)
-            ev["t"] = np.round(self._ev_t[:n_ev] * 1e6).astype(np.int64)
-            pix = self._ev_pix[:n_ev]
+            if n > self._ev_t.shape[0]:
+                raise ConfigError("event buffer overflow: raise the capacity or the window rate")
+            ev = np.empty(n, EVENT_DTYPE)
+            ev["t"] = np.round(self._ev_t[:n] * 1e6).astype(np.int64)
+            pix = self._ev_pix[:n]
             ev["x"] = self.x0 + pix % self.kernel.nu
             ev["y"] = self.y0 + pix // self.kernel.nu
-            ev["p"] = self._ev_p[:n_ev]
-            if len(noise):
-                ev = np.concatenate([ev, noise])
+            ev["p"] = self._ev_p[:n]
             self._chunks.append(ev[np.argsort(ev["t"], kind="stable")])
-        self.total_events += n_ev + len(noise)
-        return net_total
+        self.total_events += n
+        return net
 
-    def _shot_noise(self, t0: float, t1: float) -> np.ndarray:
-        rate = self.params.shot_rate * self.ref.shape[0] * (t1 - t0)
-        if rate <= 0:
-            return np.empty(0, EVENT_DTYPE)
-        n = self.rng.poisson(rate)
-        ev = np.empty(n, EVENT_DTYPE)
-        pix = self.rng.integers(0, self.ref.shape[0], n)
-        ev["t"] = np.round(self.rng.uniform(t0, t1, n) * 1e6).astype(np.int64)
-        ev["x"] = self.x0 + pix % self.kernel.nu
-        ev["y"] = self.y0 + pix // self.kernel.nu
-        ev["p"] = np.where(self.rng.random(n) < 0.5, 1, -1)
-        return ev
+    def _draw_noise(self, t0: float, t1: float) -> None:
+        """Extend the shot-noise stream to cover [t0, t1) (restarting it at t0 after a jump).
+
+        The stream is a Poisson process of rate shot_rate per pixel: exponential gaps, a
+        uniform pixel and a fair polarity per event, drawn ahead in blocks. Restarting at t0
+        (for a window that starts before the last one ended or after the stream's end) keeps
+        it a Poisson process on the windows.
+        """
+        pos = int(self._nz_pos[0])
+        if t0 < self._clock - CLOCK_SLACK or t0 > self._nz_end:
+            pos = len(self._nz_t)
+            self._nz_end = t0
+        parts = [(self._nz_t[pos:], self._nz_pix[pos:], self._nz_p[pos:])]
+        n_pix = self.ref.shape[0]
+        while self._nz_end < t1:
+            mean = self._nz_rate * (t1 - self._nz_end)
+            m = max(NOISE_BLOCK, int(mean + 6.0 * math.sqrt(mean)) + 1)
+            t = self._nz_end + np.cumsum(self.rng.exponential(1.0 / self._nz_rate, m))
+            pix = self.rng.integers(0, n_pix, m)
+            pol = np.where(self.rng.random(m) < 0.5, 1, -1).astype(np.int8)
+            parts.append((t, pix, pol))
+            self._nz_end = float(t[-1])
+        self._nz_t = np.concatenate([q[0] for q in parts])
+        self._nz_pix = np.concatenate([q[1] for q in parts]).astype(np.int64)
+        self._nz_p = np.concatenate([q[2] for q in parts]).astype(np.int8)
+        self._nz_pos[0] = 0
 
     def residual(self) -> np.ndarray:
         """L - ref per pixel (for the exact count identity of the ideal camera).
@@ -374,6 +528,8 @@ class DvsCamera:
             KernelSensor(setup.pattern_q, setup.kernel_q, setup.camera, self.params, rng, store_events),
             KernelSensor(setup.pattern_l, setup.kernel_l, setup.camera, self.params, rng, store_events),
         ]
+        q, lin = self.sensors
+        self._shared_u = q.g == lin.g and np.array_equal(q.u_cols, lin.u_cols)
 
     def start(self, x_rel0: float) -> None:
         """Set every pixel's reference level at the first position.
@@ -402,7 +558,19 @@ class DvsCamera:
             Net counts N_q of K1 and N_l of K2.
         """
         q, lin = self.sensors
-        return q.advance(times, x_rel), lin.advance(times, x_rel)
+        if not self._shared_u:
+            return q.advance(times, x_rel), lin.advance(times, x_rel)
+        if not (q._started and lin._started):
+            raise SimulationError("DvsCamera.advance before start(): set the reference levels first")
+        # both kernels see the same columns: one u for both (the same numbers as each alone)
+        x = np.asarray(x_rel, dtype=float)
+        shift = q.g * x
+        lo, hi = float(shift.min()), float(shift.max())
+        q._check_range(x, lo, hi)
+        lin._check_range(x, lo, hi)
+        u = q._u_row - shift[:, None]
+        times = np.asarray(times, dtype=float)
+        return q._advance_levels(times, q._levels(u)), lin._advance_levels(times, lin._levels(u))
 
     def pop_events(self) -> np.ndarray:
         """The last window's events of both kernels, removed from the stored ones.

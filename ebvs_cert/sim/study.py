@@ -14,13 +14,13 @@ The reported errors are length-normalised L2 norms ||e|| = sqrt(mean(e^2)).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.signal
 
 from ..events import count_file, setup_kernels
 from ..exceptions import ConfigError
@@ -29,7 +29,7 @@ from ..setup import Pattern, Setup, paper_setup
 from .dvs import DvsCamera, DvsParams
 
 __all__ = ["Motion", "random_oscillation", "StudyResult", "estimator_study", "calibrate_alphas",
-           "table1_grid", "calibrate_from_recording"]
+           "table1_grid", "calibrate_from_recording", "medfilt"]
 
 #: Samples per second of the grid on which a motion's position range is evaluated.
 ENVELOPE_RATE = 2000
@@ -39,6 +39,44 @@ ENVELOPE_MARGIN = 1e-4
 MIN_CALIBRATION_WINDOWS = 10
 #: Interpolation intervals per window of the open-loop runs.
 SUBSTEPS = 20
+
+
+def medfilt(x: np.ndarray, size: int) -> np.ndarray:
+    """Running median of odd length ``size`` with zero padding at both ends (scipy.signal.medfilt's 1-D rule).
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        The 1-D signal.
+    size : int
+        Window length (odd, >= 1).
+
+    Returns
+    -------
+    numpy.ndarray
+        The median of each sample's window (floats), as long as ``x``.
+
+    Raises
+    ------
+    ConfigError
+        If ``size`` is not odd and positive or ``x`` is not 1-D.
+
+    Examples
+    --------
+    >>> medfilt(np.array([3.0, 1.0, 2.0, 5.0, 4.0]), 3)
+    array([1., 2., 2., 4., 4.])
+    """
+    a = np.asarray(x, dtype=float)
+    if a.ndim != 1:
+        raise ConfigError(f"medfilt takes a 1-D signal, got shape {a.shape}")
+    if size < 1 or size % 2 == 0:
+        raise ConfigError(f"the median filter's length must be odd and >= 1, got {size}")
+    if size == 1 or len(a) == 0:
+        return a.copy()
+    h = size // 2
+    padded = np.concatenate([np.zeros(h), a, np.zeros(h)])
+    windows = np.lib.stride_tricks.sliding_window_view(padded, size)
+    return np.partition(windows, h, axis=1)[:, h]  # odd length: the middle value itself
 
 
 def _rms(a: np.ndarray) -> float:
@@ -218,10 +256,10 @@ def _run_counts(setup: Setup, dvs: DvsParams, motion: Motion, duration: float,
     n = int(round(duration / dt))
     cam = DvsCamera(setup, dvs, store_events=False)
     cam.start(float(motion.x(0.0)))
-    counts = np.empty((n, 2))
-    for k in range(n):
-        ts = k * dt + np.linspace(0, dt, substeps + 1)
-        counts[k] = cam.advance(ts, motion.x(ts))
+    # every window's samples at once (the same numbers as window by window)
+    ts = np.arange(n)[:, None] * dt + np.linspace(0, dt, substeps + 1)
+    xs = motion.x(ts)
+    counts = np.array([cam.advance(ts[k], xs[k]) for k in range(n)], dtype=float).reshape(n, 2)
     t0 = np.arange(n) * dt
     x0, x1 = motion.x(t0), motion.x(t0 + dt)
     truth = np.stack([(x1**2 - x0**2) / (2 * dt), (x1 - x0) / dt], 1)
@@ -229,7 +267,7 @@ def _run_counts(setup: Setup, dvs: DvsParams, motion: Motion, duration: float,
 
 
 def _fit(counts: np.ndarray, truth: np.ndarray, median: int) -> tuple[float, np.ndarray]:
-    c = scipy.signal.medfilt(counts, median) if median > 1 else counts
+    c = medfilt(counts, median) if median > 1 else counts
     denom = float(c @ c)
     if denom == 0:
         raise ConfigError("no events in the run: the kernel never saw a change")
@@ -317,10 +355,24 @@ def calibrate_alphas(setup: Setup | None = None, dvs: DvsParams | None = None, d
         (alpha_q, alpha_l).
     """
     setup = setup or paper_setup()
+    dvs = dvs or DvsParams(seed=seed)
+    try:
+        hash((setup, dvs))
+    except TypeError:  # an unhashable setup (e.g. kernel weights as an array): no cache
+        return _calibrate(setup, dvs, duration, median, seed)
+    return _calibrate_cached(setup, dvs, float(duration), int(median), int(seed))
+
+
+def _calibrate(setup: Setup, dvs: DvsParams, duration: float, median: int, seed: int) -> tuple[float, float]:
     rng = np.random.default_rng(seed)
     motion = random_oscillation(0.9 * setup.orbit.a * setup.orbit.omega, rng, omega=setup.orbit.omega)
-    counts, truth = _run_counts(setup, dvs or DvsParams(seed=seed), motion, duration)
+    counts, truth = _run_counts(setup, dvs, motion, duration)
     return _fit(counts[:, 0], truth[:, 0], median)[0], _fit(counts[:, 1], truth[:, 1], median)[0]
+
+
+#: The same open-loop calibration (setup, camera, run) is done once per process: every
+#: simulation without given constants asks for it.
+_calibrate_cached = functools.lru_cache(maxsize=16)(_calibrate)
 
 
 def table1_grid(setup: Setup | None = None, duration: float = 20.0, seed: int = 0,
@@ -376,7 +428,8 @@ def calibrate_from_recording(setup: Setup, events_path: str | os.PathLike, truth
     -------
     tuple
         alpha_q, alpha_l and a dict with ``windows`` (used), ``windows_without_truth``,
-        ``e_q`` and ``e_l`` (the fit's residual norms).
+        ``e_q`` and ``e_l`` (the fit's residual norms) and ``max_window_error_q`` / ``_l``
+        (the largest error of one window's estimate: a measured per-window error bound).
 
     Raises
     ------
@@ -403,5 +456,9 @@ def calibrate_from_recording(setup: Setup, events_path: str | os.PathLike, truth
     net = res.net[covered].astype(float)
     aq, eq = _fit(net[:, 0], truth[:, 0], median)
     al, el = _fit(net[:, 1], truth[:, 1], median)
+    # the largest error of one window's estimate (unfiltered): a median of such estimates is off
+    # by no more than that from the median of the true window averages (what the sampled model feeds)
     return aq, al, {"windows": int(covered.sum()), "windows_without_truth": int(n - covered.sum()),
-                    "e_q": _rms(eq), "e_l": _rms(el)}
+                    "e_q": _rms(eq), "e_l": _rms(el),
+                    "max_window_error_q": float(np.max(np.abs(aq * net[:, 0] - truth[:, 0]))),
+                    "max_window_error_l": float(np.max(np.abs(al * net[:, 1] - truth[:, 1])))}

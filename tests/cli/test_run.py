@@ -34,9 +34,12 @@ def test_calibrate_from_recording(paper, tmp_path, capsys):
     tt = np.arange(0, 8.0, 1e-3)
     np.savetxt(tmp_path / "truth.csv", np.c_[tt * 1e6, motion.x(tt)], delimiter=",", header="t_us,x_m", comments="")
     assert main(["calibrate", "--events", str(tmp_path / "cal.raw"), "--truth", str(tmp_path / "truth.csv"),
-                 "--out", str(tmp_path / "setup.toml"), "--json"]) == 0
+                 "--out", str(tmp_path / "setup.toml"), "--error-bound", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     aq, al = calibrate_alphas(paper, DvsParams(seed=5))
     assert d["alpha_q"] == pytest.approx(aq, rel=0.1) and d["alpha_l"] == pytest.approx(al, rel=0.1)
     s = load_setup(tmp_path / "setup.toml")
     assert s.control.alpha_q == pytest.approx(d["alpha_q"])
+    # the measured per-window error bound, written for certify's radii, is a real maximum
+    assert s.iss.eps_q == pytest.approx(d["max_window_error_q"]) and s.iss.eps_l == pytest.approx(d["max_window_error_l"])
+    assert d["max_window_error_q"] >= d["e_q"] > 0 and d["max_window_error_l"] >= d["e_l"] > 0

@@ -87,7 +87,10 @@ def measured_rate(setup, dt):
 
 def test_ideal_mode_rate_matches_floquet(paper, record_property):
     """As the window shrinks, the ideal loop's rate tends to the Floquet rate of its linearisation
-    (p1 switching with the sign of v*); the paper's forward-p1 linearisation gives a little more."""
+    (p1 switching with the sign of v*); the paper's forward-p1 linearisation gives a little more.
+    With exact feedback and the law switched on v_hat = v, the law's p2, p3 switch with the
+    plant's and cancel them: only p1's switch is left."""
+    paper = with_switch(paper, "v_hat")
     target = switched_floquet_rate(paper)
     fine = measured_rate(paper, 5e-4)
     record_property("floquet_switched", float(target))

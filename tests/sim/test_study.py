@@ -1,6 +1,8 @@
 """Estimator study and calibration: motions, least-squares constants, Table 1, recordings."""
 
+import dataclasses
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -15,6 +17,7 @@ from ebvs_cert.sim.study import (
     calibrate_alphas,
     calibrate_from_recording,
     estimator_study,
+    medfilt,
     random_oscillation,
 )
 
@@ -93,3 +96,35 @@ def test_calibrate_from_recording_library(paper, tmp_path):
         calibrate_from_recording(paper, tmp_path / "cal.raw", tt[::-1] * 1e6, motion.x(tt))
     with pytest.raises(ConfigError, match="fewer than 10"):
         calibrate_from_recording(paper, tmp_path / "cal.raw", tt[:20] * 1e6, motion.x(tt[:20]))
+
+
+@pytest.mark.parametrize("size", [1, 3, 5, 7, 9])
+def test_medfilt_is_scipys(size):
+    """Our running median gives exactly scipy.signal.medfilt's output (zero padding at the ends)."""
+    import scipy.signal
+
+    rng = np.random.default_rng(size)
+    signals = [rng.normal(size=200), rng.integers(-5, 6, 57).astype(float), np.arange(4.0), np.array([2.5]),
+               np.repeat(rng.normal(size=9), 3), -np.abs(rng.normal(size=31))]
+    for x in signals:
+        with warnings.catch_warnings():  # scipy warns when the window is longer than the signal
+            warnings.simplefilter("ignore")
+            expected = scipy.signal.medfilt(x, size)
+        got = medfilt(x, size)
+        assert got.dtype == expected.dtype and got.shape == expected.shape
+        np.testing.assert_array_equal(got, expected)
+    with pytest.raises(ConfigError, match="odd"):
+        medfilt(signals[0], 4)
+    with pytest.raises(ConfigError, match="1-D"):
+        medfilt(np.zeros((3, 3)), size)
+
+
+def test_calibration_cached_and_not(paper):
+    """Calibrations are kept per process; an unhashable setup is calibrated directly, to the same values."""
+    fields = {f.name: getattr(paper, f.name) for f in dataclasses.fields(paper)}
+    unhashable = type("UnhashableSetup", (type(paper),), {"__hash__": None})(**fields)
+    with pytest.raises(TypeError):
+        hash(unhashable)
+    cached = calibrate_alphas(paper, duration=1.0)
+    assert calibrate_alphas(unhashable, duration=1.0) == cached == calibrate_alphas(paper, duration=1.0)
+    assert calibrate_alphas(paper, duration=1.0, seed=7) != cached
