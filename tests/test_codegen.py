@@ -72,7 +72,8 @@ def test_reference_switch_uses_the_orbit_velocity(paper, inputs):
         assert u(t_fwd, 0.01, v) == pytest.approx(law8(t_fwd, 0.01, v, pl.p1_fwd, pl.p2_fwd, pl.p3_fwd), rel=1e-9)
         assert u(t_bwd, 0.01, v) == pytest.approx(law8(t_bwd, 0.01, v, pl.p1_bwd, pl.p2_bwd, pl.p3_bwd), rel=1e-9)
     np.testing.assert_allclose(load(ref).batch(*inputs), u(*inputs), rtol=EXACT_TOL, atol=EXACT_TOL)
-    assert load(ref).path != load(paper).path  # a different controller, a different build
+    vhat = dataclasses.replace(paper, control=dataclasses.replace(paper.control, switch="v_hat"))
+    assert load(ref).path != load(vhat).path  # a different controller, a different build
     with pytest.raises(ConfigError, match="switch"):
         dataclasses.replace(paper.control, switch="sign")
 
