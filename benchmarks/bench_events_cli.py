@@ -5,7 +5,8 @@ As a user would run it: ``ebvs-cert events count FILE --kernel ... --kernel ... 
 random pixels over the 1280 x 720 sensor, 2 M events/s, crossing a 24-bit time wrap) minus
 the same command on a 1,000-event file (interpreter start, imports, numba's start-up), against
 ``evt3.decode_file`` in a fresh process likewise (big minus tiny). Best of ``--runs`` runs
-each, the routes interleaved (this machine's speed drifts). Both files are written by our
+each, the routes interleaved (this machine's speed drifts); the medians are printed too, as
+the spread. Both files are written by our
 EVT 3.0 writer, chunk by chunk (bounded memory). The CLI's counts must equal numpy's mask +
 bincount counts of the generated events (``count_arrays_numpy``), and the evt3 package must
 decode every event.
@@ -103,14 +104,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"wrote {args.events:,} events ({big.stat().st_size / 1e6:.0f} MB) in {time.perf_counter() - t:.1f} s")
         cmds = {("cli", "big"): cli_command(big), ("cli", "tiny"): cli_command(tiny),
                 ("evt3", "big"): evt3_command(big), ("evt3", "tiny"): evt3_command(tiny)}
-        best = {k: float("inf") for k in cmds}
+        runs: dict[tuple[str, str], list[float]] = {k: [] for k in cmds}
         outs: dict[tuple[str, str], str] = {}
         for c in cmds.values():  # warm-up: page cache, numba's on-disk cache
             subprocess.run(c, capture_output=True, check=True)
         for _ in range(args.runs):
             for k, c in cmds.items():
                 sec, outs[k] = timed(c)
-                best[k] = min(best[k], sec)
+                runs[k].append(sec)
+    best = {k: min(v) for k, v in runs.items()}
+    median = {k: float(np.median(v)) for k, v in runs.items()}
     res = json.loads(outs[("cli", "big")])
     net = np.asarray(res["net"], np.int64).reshape(-1, len(KERNELS))
     exact = (res["events"] == args.events and net.shape == ref.shape and bool(np.array_equal(net, ref))
@@ -127,6 +130,8 @@ def main(argv: list[str] | None = None) -> int:
         rate = args.events / d / 1e6 if d > 0 else float("inf")
         print(f"{name:<44} {best[(key, 'big')]:>8.3f} {best[(key, 'tiny')]:>9.3f} {d:>9.3f} {rate:>8.1f} "
               f"{d_evt3 / d if d > 0 else float('inf'):>6.1f}x")
+    print("medians: " + "; ".join(f"{key} {median[(key, 'big')]:.3f} - {median[(key, 'tiny')]:.3f} s"
+                                  for key in ("evt3", "cli")))
     print(f"counts exact (against numpy on the generated events): {'yes' if exact else 'NO'}; "
           f"CLI / evt3 = {ratio:.1f}x (target >= {TARGET:.0f}x: {'met' if ratio >= TARGET else 'NOT met'})")
     return 0 if exact else 1

@@ -17,8 +17,9 @@ from ..certify.orbit import certify_setup, orbit_system
 from ..certify.pipeline import certify_ltv, check_sdp_degree
 from ..certify.robust import box_certificate, certified_region_of_attraction, sampled_region_of_attraction
 from ..exceptions import CertificationError
-from .common import check_figure_path, load_cli_setup, not_certified, print_json, print_table, progress
+from .common import check_figure_path, not_certified, print_json, print_table, progress
 from .loops import certify_loop, cmd_certify_loop, loop_report
+from .setup_args import load_cli_setup
 
 __all__ = ["cmd_certify", "cmd_certify_ltv", "cmd_stability_map", "cmd_robust", "print_certificate_table"]
 

@@ -22,13 +22,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import sympy as sp
 
 from ..exceptions import ConfigError
-from ..setup import Setup, load_setup
 
 __all__ = ["PROG", "jsonable", "print_json", "print_table", "report", "warn", "print_warnings",
-           "not_certified", "load_cli_setup", "check_output_file", "check_figure_path", "check_output_dir",
+           "not_certified", "check_output_file", "check_figure_path", "check_output_dir",
            "progress"]
 
 #: The program's name, the prefix of every message on stderr.
@@ -73,7 +71,8 @@ def jsonable(obj: Any) -> Any:
         if obj.dtype.kind in "iub":
             return obj.tolist()
         return jsonable(obj.tolist())
-    if isinstance(obj, sp.Basic):
+    sp = sys.modules.get("sympy")  # no sympy object can exist unless sympy was imported
+    if sp is not None and isinstance(obj, sp.Basic):
         return str(obj)
     if isinstance(obj, Path):
         return str(obj)
@@ -221,26 +220,6 @@ def not_certified(reason: str) -> int:
         text = f"not certified: {text}"
     print(f"{PROG}: {text}", file=sys.stderr)
     return 1
-
-
-def load_cli_setup(args: argparse.Namespace) -> Setup:
-    """The setup of ``--config`` (the paper's by default), with ``--law-switch`` applied if given.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed arguments (``config``, optionally ``law_switch``).
-
-    Returns
-    -------
-    Setup
-        The setup the command runs on.
-    """
-    setup = load_setup(args.config)
-    switch = getattr(args, "law_switch", None)
-    if switch:
-        setup = setup.replace(control={"switch": switch})
-    return setup
 
 
 def check_output_file(path: str | os.PathLike[str], option: str) -> Path:

@@ -9,7 +9,8 @@ from typing import Any
 from ..exceptions import ConfigError, KernelError
 from ..model.estimator import MotionEnvelope, derive_estimator, estimator_bounds
 from ..setup import Kernel, Pattern
-from .common import load_cli_setup, print_json, print_table, warn
+from .common import print_json, print_table, warn
+from .setup_args import load_cli_setup
 
 __all__ = ["cmd_estimator", "parse_params", "kernel_from_values"]
 

@@ -7,6 +7,7 @@ stderr as ``warning: ...``.
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 
 from ..events import KernelBox, count_file, event_info
 from ..exceptions import EventFormatError
@@ -56,8 +57,9 @@ def cmd_events_count(args: argparse.Namespace) -> int:
     if args.csv:
         res.write_csv(args.csv)
     if args.json:
+        # the counts go in as the array (turned into lists once, not walked as lists of ints)
         with paused_gc():
-            print_json(res.to_dict())
+            print_json({**replace(res, net=res.net[:0]).to_dict(), "net": res.net})
     elif not args.csv:
         print(f"window {res.window_us} us from t0 = {res.t0_us} us, {len(res.net)} windows, "
               f"{res.events} events ({res.in_kernels} in kernels, {res.corrupt} corrupt words)")

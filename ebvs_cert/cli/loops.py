@@ -11,7 +11,8 @@ from typing import Any
 
 from ..certify.loop_models import LoopCertificate, certify_plant_loop, certify_sampled_loop
 from ..setup import Setup
-from .common import load_cli_setup, not_certified, print_json, progress
+from .common import not_certified, print_json, progress
+from .setup_args import load_cli_setup
 
 __all__ = ["cmd_certify_loop", "certify_loop", "loop_report", "print_loop_table"]
 

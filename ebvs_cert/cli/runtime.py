@@ -15,7 +15,8 @@ from ..runtime.simlink import sim_in_the_loop
 from ..runtime.sources import open_source
 from ..setup import write_setup
 from ..sim.study import calibrate_from_recording
-from .common import check_output_file, load_cli_setup, progress, report
+from .common import check_output_file, progress, report
+from .setup_args import load_cli_setup
 
 __all__ = ["cmd_run", "cmd_calibrate", "cmd_sil", "read_truth"]
 

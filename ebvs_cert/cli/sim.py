@@ -9,7 +9,8 @@ from ..events import write_evt3
 from ..exceptions import ConfigError
 from ..sim.closed_loop import SimConfig, plot_simulation, simulate
 from ..sim.dvs import DvsParams
-from .common import check_figure_path, check_output_file, load_cli_setup, print_json, print_table, report
+from .common import check_figure_path, check_output_file, print_json, print_table, report
+from .setup_args import load_cli_setup
 
 __all__ = ["cmd_codegen", "cmd_simulate", "MIN_WINDOWS"]
 

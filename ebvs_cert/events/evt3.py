@@ -286,26 +286,21 @@ def evt3_decode(words, st, width, height, out_t, out_x, out_y, out_p):
     return n
 
 
-@numba.njit(inline="always")
-def _advance_time_high(words, th, loops, have):
-    for i in range(words.shape[0]):
-        w = np.int64(words[i])
-        if w >> 12 == TIME_HIGH:
-            nth = w & 0xFFF
-            loops = wrap_loops(th, nth, loops, have)
-            th = nth
-            have = 1
-    return th, loops, have
+#: Bits 15 and 12 of four words: set in EVT_TIME_HIGH, VECT_BASE_X, VECT_8 and the rarer types.
+_RARE4 = np.uint64(0x9000_9000_9000_9000)
+#: Bit 14 of four words: with bit 13 clear, VECT_12.
+_BIT14 = np.uint64(0x4000_4000_4000_4000)
 
 
 @numba.njit(cache=True, nogil=True)
 def evt3_advance(words, st, new):
     """The decoder state after ``words`` without decoding them (its corrupt count 0).
 
-    Blocks of 256 words are first tested by a vectorised count; only blocks holding an
-    EVT_TIME_HIGH (the 24-bit wrap needs each of them) are read word by word. The last
-    EVT_TIME_LOW, EVT_ADDR_Y and VECT_BASE_X (with the vector words after it) are found
-    backward. The second thread of the fused counter starts from this state.
+    Forward, blocks of 256 words are tested four words at a time, without a branch, for a
+    word that moves the time's high part (EVT_TIME_HIGH: the 24-bit wrap needs each of them)
+    or the vector base (VECT_BASE_X, VECT_12, VECT_8); only blocks holding one are read word
+    by word. The last EVT_TIME_LOW and EVT_ADDR_Y are found backward. The second thread of
+    the fused counter starts from this state.
 
     Parameters
     ----------
@@ -317,27 +312,38 @@ def evt3_advance(words, st, new):
         State after them (written).
     """
     th, tl, y, bx, pol, loops, have = load_state(st)
+    U = np.uint64
     n = words.shape[0]
-    n_base = 0
-    full = n // 256
-    for blk in range(full):
-        v = words[blk * 256:(blk + 1) * 256]
-        h_th = 0
-        h_bx = 0
-        for i in range(256):  # fixed trip count: vectorised
-            h_th += (v[i] >> 12) == TIME_HIGH
-            h_bx += (v[i] >> 12) == VECT_BASE_X
-        n_base += h_bx
-        if h_th:
-            th, loops, have = _advance_time_high(v, th, loops, have)
-    rest = words[full * 256:]
-    th, loops, have = _advance_time_high(rest, th, loops, have)
-    for i in range(rest.shape[0]):
-        n_base += (rest[i] >> 12) == VECT_BASE_X
-    inc = 0
-    need_tl, need_y, need_bx = True, True, n_base > 0
+    n4 = n // 4
+    q = words[: 4 * n4].view(np.uint64)
+    full = n4 // 64
+    for blk in range(full + 1):
+        lo, hi = 256 * blk, n
+        if blk < full:
+            r = U(0)
+            a = U(64 * blk)
+            for i in range(U(64)):  # unsigned indices, fixed trip count: no branch
+                x = q[a + i]
+                r |= (x & _RARE4) | (x & ~(x << U(1)) & _BIT14)
+            if not r:
+                continue
+            hi = lo + 256
+        for i in range(lo, hi):
+            w = np.int64(words[i])
+            typ = w >> 12
+            if typ == TIME_HIGH:
+                nth = w & 0xFFF
+                loops = wrap_loops(th, nth, loops, have)
+                th, have = nth, 1
+            elif typ == VECT_BASE_X:
+                bx, pol = w & 0x7FF, (w >> 11) & 1
+            elif typ == VECT_12:
+                bx += 12
+            elif typ == VECT_8:
+                bx += 8
+    need_tl, need_y = True, True
     for i in range(n - 1, -1, -1):
-        if not (need_tl or need_y or need_bx):
+        if not (need_tl or need_y):
             break
         w = np.int64(words[i])
         typ = w >> 12
@@ -345,12 +351,4 @@ def evt3_advance(words, st, new):
             tl, need_tl = w & 0xFFF, False
         elif typ == ADDR_Y and need_y:
             y, need_y = w & 0x7FF, False
-        elif need_bx and (typ == VECT_12 or typ == VECT_8):
-            inc += 12 if typ == VECT_12 else 8
-        elif need_bx and typ == VECT_BASE_X:
-            bx, pol, need_bx = w & 0x7FF, (w >> 11) & 1, False
-    if n_base == 0:  # no VECT_BASE_X: every vector word moves the base on
-        for i in range(n):
-            typ = words[i] >> 12
-            inc += 12 * (typ == VECT_12) + 8 * (typ == VECT_8)
-    store_state(new, (th, tl, y, bx + inc, pol, loops, have), 0)
+    store_state(new, (th, tl, y, bx, pol, loops, have), 0)

@@ -165,7 +165,7 @@ def ready(st, cs):
 
 
 @numba.njit(cache=True, nogil=True)
-def evt3_count(words, start, st, width, height, lut, W, counts, cs, nk, rows, codes, lanes, types, pop, out):
+def evt3_count(words, start, st, width, height, lut, W, counts, cs, nk, rows, codes, lanes, pop, out):
     """EVT 3.0 decode fused with counting of ``words[start:]``.
 
     The table-driven kernel wherever it applies, the general one elsewhere.
@@ -190,7 +190,7 @@ def evt3_count(words, start, st, width, height, lut, W, counts, cs, nk, rows, co
         Counting state (updated).
     nk : int
         Number of kernels.
-    rows, codes, lanes, types, pop : numpy.ndarray
+    rows, codes, lanes, pop : numpy.ndarray
         The fields of :class:`~ebvs_cert.events.evt3_table.Evt3Tables`.
     out : numpy.ndarray
         Written: [events, next word, rows needed]; with rows needed > 0 the caller grows
@@ -201,7 +201,7 @@ def evt3_count(words, start, st, width, height, lut, W, counts, cs, nk, rows, co
     general = False  # the table kernel stopped at a time word before t0: the general one reads it
     while i < words.shape[0]:
         if nk <= 2 and not general and ready(st, cs):
-            evt3_count_table(words, i, st, width, rows, codes, lanes, types, pop, W, counts, cs, nk, out)
+            evt3_count_table(words, i, st, width, rows, codes, lanes, pop, W, counts, cs, nk, out)
             general = out[1] < words.shape[0] and out[2] == 0
         else:
             evt3_count_general(words, i, nk <= 2, st, width, height, lut, W, counts, cs, nk, out)

@@ -47,7 +47,7 @@ class _Evt3Lane:
         self.cs = count_state(t0_us)
         self.W = window_us
         self.args = (reader.width, reader.height, lut)
-        self.tables = (tb.rows, tb.codes, tb.lanes, tb.types, tb.pop)
+        self.tables = (tb.rows, tb.codes, tb.lanes, tb.pop)
         self.out = np.zeros(3, np.int64)
 
     def run(self, words: np.ndarray, st: np.ndarray) -> int:

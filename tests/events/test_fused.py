@@ -86,7 +86,7 @@ def test_advance_gives_the_decoders_state(words, cut):
     i = 0
     while i < cut:
         evt3_count(w[:cut], i, st_full, 1280, 720, lut, 1 << 12, counts, cs, 2, tb.rows, tb.codes, tb.lanes,
-                    tb.types, tb.pop, out)
+                   tb.pop, out)
         if out[2]:  # a window beyond the counts: grow them, go on from where it stopped
             counts = np.zeros((out[2], 2), np.int64)
         i = out[1]
@@ -108,3 +108,55 @@ def test_counts_grow_over_a_long_sparse_stream(tmp_path):
         assert res.net.shape[0] == 2499 * 4096 + 1
         assert res.net[::4096, 0].sum() == 2500 and res.net[:, 0].sum() == 2500
         assert res.net[:, 1].sum() == 2500  # (625, 310) is in both kernels
+
+
+def camera_like_words(seed, rare, n=24_000):
+    """A long stream of mostly EVT_ADDR_Y / EVT_ADDR_X / EVT_TIME_LOW words, as a camera
+    writes them (the time steps forward by a few us, sometimes back within its EVT_TIME_HIGH;
+    EVT_TIME_HIGH at each carry, crossing the 24-bit wrap), with a rare word (vector, base x, corrupt or ignored
+    type, a repeated time high) at random places, at rate ``rare``. Returns the words and
+    the first time [us]."""
+    rng = np.random.default_rng(seed)
+    t = int(rng.choice([100, (1 << 24) - 3000, int(rng.integers(100, 1 << 24))]))
+    out = [0x8000 | (t >> 12) & 0xFFF, 0x6000 | t & 0xFFF]
+    rare_words = [0x3000 | 1 << 11 | 605, 0x3000 | 1275, 0x4000 | 0xA5F, 0x5000 | 0x3C, 0x1000 | 5, 0x9123,
+                  0xA001, 0xE0FF, 0x7012, 0xF345]
+    u = rng.random(n)
+    pick = rng.choice(rare_words, n).tolist()
+    dt = rng.choice([1, 1, 2, 3, 7, -1, -3], n).tolist()
+    has_y = (rng.random(n) < 0.7).tolist()
+    ys = np.where(rng.random(n) < 0.5, rng.integers(280, 350, n), rng.integers(0, 720, n))
+    ys = np.where(rng.random(n) < 0.1, 900, ys).tolist()  # beyond the sensor
+    xs = np.where(rng.random(n) < 0.5, rng.integers(590, 690, n), rng.integers(0, 1280, n))
+    xs = (np.where(rng.random(n) < 0.1, 1500, xs) | rng.integers(0, 2, n) << 11).tolist()
+    for i in range(n):
+        if u[i] < rare:
+            out.append(pick[i] if pick[i] != 0x9123 else 0x8000 | (t >> 12) & 0xFFF)
+        elif u[i] < 0.25:
+            t_new = t + dt[i] if (t + dt[i]) >> 12 >= t >> 12 else t + 1  # back only within a time high
+            if t_new >> 12 != t >> 12:
+                out.append(0x8000 | (t_new >> 12) & 0xFFF)
+            out.append(0x6000 | t_new & 0xFFF)
+            t = t_new
+        else:
+            if has_y[i]:
+                out.append(ys[i])
+            out.append(0x2000 | xs[i])
+    return out, out[0] % 4096 << 12 | out[1] % 4096
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2**32 - 1), rare=st.sampled_from([0.0, 1e-4, 2e-3, 3e-2]),
+       window=st.sampled_from([1, 5, 64, 997, 4096, 70_000]), t0=st.sampled_from([None, 0, 3000]),
+       nk=st.sampled_from([1, 2]))
+def test_fused_matches_decoder_on_camera_like_streams(tmp_path, seed, rare, window, t0, nk):
+    """Long streams of common words, where the table kernel reads whole sub-blocks unchecked:
+    window changes, time steps back, wraps and rare words fall anywhere in them."""
+    words, start = camera_like_words(seed, rare)
+    t0 = None if t0 is None else start + t0
+    f = words_file(tmp_path, words)
+    kernels = TWO[:nk]
+    ref = count_file(f, kernels, window, t0_us=t0, method="numpy")
+    assert ref.events > 5000
+    for threads, chunk in ((1, 1 << 20), (1, 2050), (2, 4096)):
+        same(count_file(f, kernels, window, t0_us=t0, threads=threads, chunk_bytes=chunk), ref)
