@@ -10,6 +10,7 @@ import argparse
 from typing import Any
 
 from ..certify.loop_models import LoopCertificate, certify_plant_loop, certify_sampled_loop
+from ..exceptions import ConfigError
 from ..setup import Setup
 from .common import not_certified, print_json, progress
 from .setup_args import load_cli_setup
@@ -76,6 +77,9 @@ def cmd_certify_loop(args: argparse.Namespace) -> int:
         0 certified, 1 not certified.
     """
     setup = load_cli_setup(args)
+    if args.model == "plant" and getattr(args, "error_bound", "setup") != "setup":
+        raise ConfigError("--error-bound theorem1 is the sampled model's (per-window bounds); --model plant "
+                          "takes the error bound of [iss]")
     steps = f"certify --model {args.model}: orbit, lifted monodromy, certificate" + (
         "" if args.no_iss else ", worst-case radii")
     with progress(steps, enabled=not args.json):

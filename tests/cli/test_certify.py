@@ -210,3 +210,8 @@ def test_certify_all_models_side_by_side(capsys):
     header = out.splitlines()[0].split()
     assert header == ["paper", "plant", "sampled"]
     assert "exact rate" in out and "certified rate" in out
+
+
+def test_theorem1_error_bound_belongs_to_the_sampled_model(capsys):
+    assert main(["certify", "--model", "plant", "--error-bound", "theorem1"]) == 2
+    assert "sampled model" in one_line_error(capsys)
