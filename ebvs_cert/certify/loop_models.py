@@ -390,7 +390,11 @@ def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int
     else:
         bad = [c for c in cases if not c["certified"]]
         status = f"not certified at {len(bad)} of {len(cases)} phases: {bad[0]['status']}"
-    if notes:
+    if notes and all_ok:
+        status = (f"not certified: the linearisation does not hold everywhere on the orbit "
+                  f"({len(set(notes))} note(s): ties, saturation, stiction or the switch's high-gain zone); "
+                  f"the linearised loop alone would be: {status}")
+    elif notes:
         status += f"; {len(set(notes))} note(s) on what the model does not cover"
     sec["total"] = time.perf_counter() - t0
     return LoopCertificate("sampled", exact, all_ok and not notes, cert_rate if not notes else None, kappa,
