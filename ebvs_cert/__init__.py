@@ -18,8 +18,7 @@ Examples
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from .exceptions import (
     ActuatorError,
@@ -33,6 +32,7 @@ from .exceptions import (
     ProfileError,
     SimulationError,
 )
+from .lazy import lazy_exports
 
 __version__ = "0.1.0"
 
@@ -81,18 +81,7 @@ __all__ = [
     "SimulationError", *_LAZY,
 ]
 
-
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'ebvs_cert' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{module}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)
 
 
 if TYPE_CHECKING:  # pragma: no cover

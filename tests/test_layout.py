@@ -18,6 +18,7 @@ MAX_LINES = 600
 #: lower layer, never from a higher one.
 LAYERS = {
     "exceptions": 0,
+    "lazy": 0,
     "setup": 1,
     "model": 2,
     "certify": 3,
