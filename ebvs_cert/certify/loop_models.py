@@ -63,6 +63,9 @@ ENVELOPE_MARGIN = 1.25
 ERROR_BOUNDS = ("setup", "theorem1")
 #: Evaluations of the golden-section refinement of the worst phase.
 REFINE_STEPS = 8
+#: The grid phase of the simulator and the runtime: both evaluate the law's reference at
+#: t_k = k dt from their first window (the runtime's clock starts at the first event).
+RUNNING_PHASE = 0.0
 #: At most this many past periods are summed exactly.
 MAX_PERIODS = 2000
 
@@ -160,6 +163,9 @@ class LoopCertificate:
     """What the model does not cover on the orbit (ties, stiction, high-gain switch)."""
     seconds: dict[str, float] = field(default_factory=dict)
     """Time of each step [s]."""
+    running_phase: dict[str, Any] | None = None
+    """Sampled: the grid phase the simulator and the runtime run (their reference clock starts
+    at the first window, so phi = 0), its exact and certified rate, and why."""
 
     def to_dict(self) -> dict[str, Any]:
         """The certificate as plain data (the CLI's JSON).
@@ -173,7 +179,8 @@ class LoopCertificate:
                 "certified_fraction_of_floquet": (self.certified_rate / self.floquet_rate)
                 if self.certified and self.certified_rate is not None else None,
                 "kappa": self.kappa, "status": self.status, "covers": self.covers, "cases": list(self.cases),
-                "iss": self.iss, "notes": list(self.notes), "seconds": self.seconds}
+                "iss": self.iss, "notes": list(self.notes), "seconds": self.seconds,
+                "running_phase": self.running_phase}
 
 
 def _iss(setup: Setup, A: np.ndarray, B: np.ndarray, cert: DiscreteCertificate) -> dict[str, Any] | None:
@@ -380,7 +387,8 @@ def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int
     kappa = max(c["kappa"] for c in cases) if all_ok else None
     covers = (f"the {len(cases)} phases of the window grid computed in [0, {dt * 1e3:g} ms) "
               f"({phases} equally spaced{', plus the refined worst' if len(cases) > phases else ''}); "
-              "between them the rate is not proved")
+              "among them phase 0, the one the simulator and the runtime run; between grid phases the rate is "
+              "not proved (a runtime whose reference clock is not its window grid's runs such a phase)")
     if notes:
         covers += "; the linearisation is not valid where the notes say (ties, stiction, high-gain switch)"
     if all_ok:
@@ -398,7 +406,25 @@ def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int
         status += f"; {len(set(notes))} note(s) on what the model does not cover"
     sec["total"] = time.perf_counter() - t0
     return LoopCertificate("sampled", exact, all_ok and not notes, cert_rate if not notes else None, kappa,
-                           status, covers, tuple(cases), iss_out, tuple(dict.fromkeys(notes)), sec)
+                           status, covers, tuple(cases), iss_out, tuple(dict.fromkeys(notes)), sec,
+                           _running_phase(loop, results))
+
+
+def _running_phase(loop: SampledLoop, results: dict[float, Any]) -> dict[str, Any]:
+    """The phase the simulator and the runtime run, with its rate and what decides it."""
+    orb, cert, _ = results[RUNNING_PHASE]
+    setup = loop.setup
+    quarter = setup.orbit.period / 4.0 / setup.control.dt
+    on_zero = setup.control.switch == "reference" and abs(quarter - round(quarter)) < 1e-9
+    why = ("the simulator and the runtime evaluate the reference at t_k = k dt from their first window "
+           "(the runtime's clock starts at the first event), so their grid has phase 0 relative to the "
+           "orbit the law imposes")
+    if on_zero:
+        why += ("; dt divides a quarter period, so window instants fall on the zeros of cos(omega t) and "
+                "floating-point rounding picks the switch's side: the phases just above 0 and just below dt "
+                "in the grid cover both sides, and the certified rate is the worst over all phases computed")
+    return {"phase": RUNNING_PHASE, "rate": orb.rate, "certified": cert.certified,
+            "certified_rate": cert.alpha if cert.certified else None, "window_on_switch": on_zero, "why": why}
 
 
 def certify_plant_loop(setup: Setup, grid: int = PLANT_GRID, iss: bool = True) -> LoopCertificate:

@@ -109,8 +109,11 @@ def print_loop_table(out: dict[str, Any]) -> None:
     print(f"kappa                    {_g(out['kappa'])}")
     if len(out["cases"]) > 1:
         print("rate against the window grid's phase:")
+        run = (out.get("running_phase") or {}).get("phase")
         for c in out["cases"]:
-            print(f"  phase {c['phase'] * 1e3:7.3f} ms   exact {c['rate']:.6g}   certified {_g(c['certified_rate'])}")
+            mark = "   <- the simulator's and the runtime's grid" if c["phase"] == run else ""
+            print(f"  phase {c['phase'] * 1e3:7.3f} ms   exact {c['rate']:.6g}   certified {_g(c['certified_rate'])}"
+                  + mark)
     if out.get("iss"):
         i = out["iss"]
         print(f"worst-case |x|           {i['position_lower']:.4g} .. {i['position_upper']:.4g} m "

@@ -187,3 +187,16 @@ def test_worst_phase_found_against_a_dense_sweep(paper):
     c = certify_sampled_loop(paper, iss=False)
     assert c.floquet_rate <= dense * (1 + 1e-6)
     assert c.floquet_rate == pytest.approx(dense, rel=1e-4)
+
+
+@pytest.mark.parametrize("dt, on_switch", [(0.005, True), (0.004, False)])
+def test_running_phase_is_the_grid_phase_zero(paper, dt, on_switch):
+    """The phase the simulator and the runtime run (their law's clock is the window grid) is
+    reported with its own rate, and whether its window instants fall on cos(omega t) = 0."""
+    c = certify_sampled_loop(paper.replace(control={"dt": dt}), phases=2, refine=False, iss=False)
+    run = c.running_phase
+    at_zero = next(case for case in c.cases if case["phase"] == 0.0)
+    assert run["phase"] == 0.0 and run["rate"] == at_zero["rate"] >= c.floquet_rate
+    assert run["window_on_switch"] is on_switch
+    assert run["certified_rate"] is not None and run["certified_rate"] <= run["rate"]
+    assert c.to_dict()["running_phase"] == run

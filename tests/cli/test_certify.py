@@ -196,7 +196,8 @@ def test_certify_default_is_the_sampled_loop(capsys):
     assert 0.97 * d["floquet_rate"] <= d["certified_rate"] < d["floquet_rate"]
     assert d["floquet_rate"] == min(c["rate"] for c in d["cases"])  # the worst phase
     assert 0 < d["iss"]["position_lower"] <= d["iss"]["position_upper"]
-    assert "between them the rate is not proved" in d["covers"]
+    assert "between grid phases the rate is not proved" in d["covers"]
+    assert d["running_phase"]["phase"] == 0.0 and d["running_phase"]["rate"] >= d["floquet_rate"]
 
 
 def test_certify_degree_belongs_to_the_paper_model(capsys):
