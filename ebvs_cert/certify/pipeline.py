@@ -34,8 +34,12 @@ from .lyapunov import (
     check_lyapunov_size,
     max_certified_rate,
 )
+from .lyapunov_ode import OdeCertificate, certify_lyapunov_ode
 
-__all__ = ["LtvCertificate", "certify_ltv", "check_sdp_degree"]
+__all__ = ["LtvCertificate", "certify_ltv", "check_sdp_degree", "ROUTES"]
+
+#: The certificate routes of :func:`certify_ltv`.
+ROUTES = ("ode", "sdp", "both")
 
 def check_sdp_degree(sys: PeriodicSystem, degree: int) -> None:
     """Refuse a degree whose SDP would not fit in memory and time, before building it.
@@ -86,6 +90,10 @@ class LtvCertificate:
         Wall time of the SDP part.
     status : str
         What was certified, or why not.
+    ode : OdeCertificate or None
+        The Lyapunov-ODE route's certificate (tight by construction), when it ran.
+    route : str
+        The routes run: ``sdp``, ``ode`` or ``both``.
     """
 
     system: PeriodicSystem
@@ -97,25 +105,47 @@ class LtvCertificate:
     iss: IssResult | None
     solve_seconds: float
     status: str
+    ode: OdeCertificate | None = None
+    route: str = "sdp"
 
     @property
-    def certified(self) -> bool:
-        """Whether a verified P(t) certifies exponential stability."""
+    def sdp_certified(self) -> bool:
+        """Whether the SDP route's P(t) is verified."""
         if self.rate_search is not None:
             return self.rate_search.certified
         return self.certificate is not None and self.certificate.certified
 
     @property
-    def certified_rate(self) -> float | None:
-        """The certified rate alpha (None if not certified)."""
-        if not self.certified or self.certificate is None:
+    def certified(self) -> bool:
+        """Whether a verified P(t) (either route) certifies exponential stability."""
+        return self.sdp_certified or (self.ode is not None and self.ode.certified)
+
+    @property
+    def proved_by(self) -> str | None:
+        """The route of ``certified_rate``: ``ode`` or ``sdp`` (None if not certified)."""
+        sdp = self.certificate.rate if self.sdp_certified and self.certificate is not None else -math.inf
+        ode = self.ode.alpha if self.ode is not None and self.ode.certified else -math.inf
+        if max(sdp, ode) == -math.inf:
             return None
-        return self.certificate.rate
+        return "ode" if ode > sdp else "sdp"
+
+    @property
+    def certified_rate(self) -> float | None:
+        """The largest proved rate alpha over the routes (None if not certified)."""
+        route = self.proved_by
+        if route == "ode" and self.ode is not None:
+            return self.ode.alpha
+        if route == "sdp" and self.certificate is not None:
+            return self.certificate.rate
+        return None
 
     @property
     def kappa(self) -> float | None:
         """kappa of the certificate, ||x(t)|| <= kappa e^{-alpha (t - s)} ||x(s)|| (None if not certified)."""
-        return self.certificate.kappa if self.certified and self.certificate is not None else None
+        route = self.proved_by
+        if route == "ode" and self.ode is not None:
+            return self.ode.kappa
+        return self.certificate.kappa if route == "sdp" and self.certificate is not None else None
 
     @property
     def kappa_alpha(self) -> float | None:
@@ -133,7 +163,8 @@ class LtvCertificate:
             ``tried``, ``kappa_star`` and ``iss_per_unit``.
         """
         out: dict[str, Any] = self.floquet.to_dict()
-        out.update(certified=self.certified, certified_rate=self.certified_rate, kappa=self.kappa)
+        out.update(certified=self.certified, certified_rate=self.certified_rate, kappa=self.kappa,
+                   proved_by=self.proved_by, route=self.route)
         if self.system.trig is not None:
             out["kappa_alpha"] = self.kappa_alpha
         out["status"] = self.status
@@ -141,6 +172,10 @@ class LtvCertificate:
             out["certificate"] = self.certificate.to_dict() if self.certificate is not None else None
         if self.rate_search is not None:
             out["tried"] = [list(x) for x in self.rate_search.tried]
+        if self.ode is not None:
+            ode = self.ode.to_dict()
+            out["ode"] = {k: ode[k] for k in ("certified", "alpha", "solve_rate", "kappa", "pieces", "subintervals",
+                                               "status", "seconds")}
         out["solve_seconds"] = self.solve_seconds
         if self.kappa_star is not None:
             out["kappa_star"] = self.kappa_star
@@ -153,7 +188,7 @@ class LtvCertificate:
 
 
 def certify_ltv(system: Any, period: Any = None, B: Any = None, degree: int = DEFAULT_DEGREE,
-                alpha: float | None = None, iss: bool = False) -> LtvCertificate:
+                alpha: float | None = None, iss: bool = False, route: str = "both") -> LtvCertificate:
     """Floquet analysis and a periodic Lyapunov certificate of xdot = A(t) x.
 
     Parameters
@@ -172,6 +207,10 @@ def certify_ltv(system: Any, period: Any = None, B: Any = None, degree: int = DE
         Certify this rate; None searches the largest certifiable rate below alpha*.
     iss : bool
         Also compute the ISS radii per unit disturbance along B.
+    route : str
+        ``ode``: the periodic solution of the Lyapunov ODE, proved for every t
+        (:func:`~ebvs_cert.certify.lyapunov_ode.certify_lyapunov_ode`, tight by construction);
+        ``sdp``: the trigonometric P(t) of degree ``degree`` by SDP; ``both`` (default).
 
     Returns
     -------
@@ -196,13 +235,18 @@ def certify_ltv(system: Any, period: Any = None, B: Any = None, degree: int = DE
         sys_ = PeriodicSystem.from_sympy(system, period, B=B)
     if alpha is not None and not math.isfinite(alpha):
         raise CertificationError(f"alpha must be finite, got {alpha}")
-    if sys_.trig is not None:
+    if route not in ROUTES:
+        raise CertificationError(f"route must be one of {ROUTES}, got {route!r}")
+    if sys_.trig is not None and route != "ode":
         check_sdp_degree(sys_, degree)
     fl = floquet(sys_)
+    ode = certify_lyapunov_ode(sys_, alpha=alpha, floquet_result=fl) if route != "sdp" else None
     t0 = time.perf_counter()
     cert: LyapunovCertificate | None = None
     rs: RateSearch | None = None
-    if sys_.trig is None:
+    if route == "ode":
+        status = ""
+    elif sys_.trig is None:
         status = (f"{fl.status}; A(t) is not a trigonometric polynomial in t, so only Floquet "
                   "analysis is available")
     elif alpha is not None:
@@ -212,8 +256,20 @@ def certify_ltv(system: Any, period: Any = None, B: Any = None, degree: int = DE
         rs = max_certified_rate(sys_, degree=degree, fl=fl)
         cert, status = rs.best, rs.status
     solve_seconds = time.perf_counter() - t0
+    if ode is not None:
+        parts = f"ode route: {ode.status}" + (f"; sdp route: {status}" if status else "")
+        sdp_rate = cert.rate if cert is not None and cert.certified and (rs is None or rs.certified) else -math.inf
+        best = max(sdp_rate, ode.alpha if ode.certified else -math.inf)
+        if best > -math.inf:
+            by = "ode" if ode.certified and ode.alpha >= sdp_rate else "sdp"
+            status = f"certified: rate {best:.6g}/s by the {by} route; {parts}"
+        else:
+            status = f"not certified: {parts}"
     k_alpha = alpha if alpha is not None else (rs.rate if rs is not None else None)
+    if k_alpha is None and ode is not None and ode.certified:
+        k_alpha = ode.alpha
     ks = kappa_star(sys_, k_alpha) if (k_alpha is not None and fl.stable and sys_.trig is not None) else None
     res_iss = iss_radius(sys_, 1.0, degree=degree) if (iss and fl.stable and sys_.trig is not None) else None
     return LtvCertificate(system=sys_, floquet=fl, certificate=cert, rate_search=rs, alpha=alpha,
-                          kappa_star=ks, iss=res_iss, solve_seconds=solve_seconds, status=status)
+                          kappa_star=ks, iss=res_iss, solve_seconds=solve_seconds, status=status, ode=ode,
+                          route=route)

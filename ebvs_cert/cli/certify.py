@@ -144,7 +144,7 @@ def cmd_certify_ltv(args: argparse.Namespace) -> int:
     Parameters
     ----------
     args : argparse.Namespace
-        ``matrix``, ``period``, ``b``, ``degree``, ``alpha``, ``iss`` and ``json``.
+        ``matrix``, ``period``, ``b``, ``degree``, ``alpha``, ``iss``, ``route`` and ``json``.
 
     Returns
     -------
@@ -152,17 +152,19 @@ def cmd_certify_ltv(args: argparse.Namespace) -> int:
         0 certified, 1 not certified (unstable, failed SDP, or Floquet only).
     """
     system = PeriodicSystem.from_sympy(args.matrix, args.period, B=args.b)
-    if system.trig is not None:
+    route = getattr(args, "route", "both")
+    if system.trig is not None and route != "ode":
         check_sdp_degree(system, args.degree)  # before anything runs
-    with progress(f"certify-ltv: Floquet, SDP of degree {args.degree}" + (", ISS gains" if args.iss else ""),
-                  enabled=not args.json):
-        res = certify_ltv(system, degree=args.degree, alpha=args.alpha, iss=args.iss)
+    steps = {"ode": "Lyapunov ODE", "sdp": f"SDP of degree {args.degree}",
+             "both": f"Lyapunov ODE, SDP of degree {args.degree}"}[route]
+    with progress(f"certify-ltv: Floquet, {steps}" + (", ISS gains" if args.iss else ""), enabled=not args.json):
+        res = certify_ltv(system, degree=args.degree, alpha=args.alpha, iss=args.iss, route=route)
     out = res.to_dict()
     if args.json:
         print_json(out)
     else:
         print_table("periodic system", {k: v for k, v in out.items()
-                                         if k not in ("certificate", "tried", "floquet_exponents")})
+                                         if k not in ("certificate", "tried", "floquet_exponents", "ode")})
     return 0 if res.certified else not_certified(res.status)
 
 

@@ -202,6 +202,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="degree N of the trig polynomial P(t); refused when the SDP would not fit the machine")
     s.add_argument("--alpha", type=_float(), help="certify this rate (default: search the largest)")
     s.add_argument("--iss", action="store_true", help="also compute the ISS gains for b")
+    s.add_argument("--route", choices=("ode", "sdp", "both"), default="both",
+                   help="ode: periodic solution of the Lyapunov ODE, proved for every t (tight); sdp: "
+                        "trigonometric P(t) of degree --degree by SDP; both (default)")
     s.add_argument("--json", action="store_true", help=_JSON_HELP)
     _handler(s, "certify", "cmd_certify_ltv")
 

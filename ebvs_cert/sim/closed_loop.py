@@ -143,21 +143,29 @@ def rk4_window(x: float, v: float, u: float, t0: float, dt: float, nsub: int, pf
     """
     h = dt / nsub
     out_t[0], out_x[0], out_v[0] = t0, x, v
-    for k in range(nsub):
-        kx = np.empty(4)
-        kv = np.empty(4)
-        for s in range(4):  # the right-hand side depends on v only: x' = v, v' = f(v, u)
-            vs = v if s == 0 else (v + 0.5 * h * kv[s - 1] if s < 3 else v + h * kv[2])
-            sw = 0.5 * (1.0 + math.tanh(beta * vs))
-            p1 = sw * pf[0] + (1 - sw) * pb[0]
-            p2 = sw * pf[1] + (1 - sw) * pb[1]
-            p3 = sw * pf[2] + (1 - sw) * pb[2]
-            kx[s] = vs
-            kv[s] = -p1 * vs + p2 * u - p3
-        x += h / 6 * (kx[0] + 2 * kx[1] + 2 * kx[2] + kx[3])
-        v += h / 6 * (kv[0] + 2 * kv[1] + 2 * kv[2] + kv[3])
+    for k in range(nsub):  # the right-hand side depends on v only: x' = v, v' = f(v, u)
+        v1 = v
+        a1 = _accel(v1, u, pf, pb, beta)
+        v2 = v + 0.5 * h * a1
+        a2 = _accel(v2, u, pf, pb, beta)
+        v3 = v + 0.5 * h * a2
+        a3 = _accel(v3, u, pf, pb, beta)
+        v4 = v + h * a3
+        a4 = _accel(v4, u, pf, pb, beta)
+        x += h / 6 * (v1 + 2 * v2 + 2 * v3 + v4)
+        v += h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
         out_t[k + 1], out_x[k + 1], out_v[k + 1] = t0 + (k + 1) * h, x, v
     return x, v
+
+
+@numba.njit(cache=True, inline="always")
+def _accel(vs: float, u: float, pf: np.ndarray, pb: np.ndarray, beta: float) -> float:
+    """The plant's xddot at velocity vs and command u (the coefficients blended by the switch)."""
+    sw = 0.5 * (1.0 + math.tanh(beta * vs))
+    p1 = sw * pf[0] + (1 - sw) * pb[0]
+    p2 = sw * pf[1] + (1 - sw) * pb[1]
+    p3 = sw * pf[2] + (1 - sw) * pb[2]
+    return -p1 * vs + p2 * u - p3
 
 
 def orbit_metrics(t: np.ndarray, x_rel: np.ndarray, v: np.ndarray, a: float, omega: float,

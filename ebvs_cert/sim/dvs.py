@@ -22,7 +22,7 @@ relative here to the camera's threshold C; refractory 0.5 ms) with shot noise
 :meth:`DvsParams.ideal` turns every non-ideality off.
 
 The per-pixel loop is compiled by numba, one call per window and kernel; pixels that
-cannot fire in the window get the leak only (see :func:`_window_events`). Events come out
+cannot fire in the window get the leak only (see :func:`.dvs_kernel.window_events`). Events come out
 as a numpy structured array with fields t (us), x, y (sensor pixel), p (+1 / -1).
 """
 
@@ -32,13 +32,13 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 import sympy as sp
 
 from ..events import EVENT_DTYPE
 from ..exceptions import ConfigError, SimulationError
 from ..setup import Camera, Kernel, Pattern, Setup, U
+from .dvs_kernel import column_grid, window_events
 
 __all__ = ["DvsParams", "KernelSensor", "DvsCamera"]
 
@@ -97,160 +97,6 @@ class DvsParams:
         return cls(mismatch=0.0, refractory=0.0, shot_rate=0.0, leak_rate=0.0)
 
 
-@numba.njit(cache=True)
-def _window_events(L, times, col_of_pixel, ref, c_on, c_off, t_last, refr, leak, ev_t, ev_pix, ev_p, ev_k, store,
-                   work, cand, noise_t, noise_pix, noise_p, noise_pos):
-    """One window of every pixel, and the shot noise in it, in one compiled call.
-
-    The rule per sub-interval [times[k], times[k + 1]] and pixel: the reference moves down
-    by the leak, then the pixel fires while the level at the sub-interval's end is a
-    threshold away from the reference (the event at the interpolated crossing time, delayed
-    to the end of the refractory period or, past the sub-interval's end, left to the next).
-
-    Most pixels fire nothing in a window: the reference only falls between events (by the
-    leak), so a pixel whose reference at the window's end is more than its ON threshold below
-    every level of its column, and whose reference at the start is less than its OFF
-    threshold above every level, cannot fire. It gets the leak's subtractions only, in the
-    same order, so its reference is bit-identical. The others go through the sub-intervals
-    pixel by pixel; their events come out sub-interval by sub-interval, pixels in order
-    (as advancing every pixel through every sub-interval gives them).
-
-    ``work`` holds K + 2 nu + npix floats (leak steps, column maxima and minima, references
-    at the window's end), ``cand`` npix + K integers (candidates, events per sub-interval),
-    ``ev_k`` each stored event's sub-interval (then its place). The noise events of the
-    stream from ``noise_pos[0]`` inside [times[0], times[-1]) follow the pixels' events
-    (``noise_pos`` moves past them). Pixel p's column is ``col_of_pixel[p]``. Returns
-    (pixel events, noise events, net count).
-    """
-    K = times.shape[0] - 1
-    npix = ref.shape[0]
-    nu = L.shape[1]
-    cap = ev_t.shape[0]
-    dk = work[:K]
-    l_max = work[K:K + nu]
-    l_min = work[K + nu:K + 2 * nu]
-    ref_end = work[K + 2 * nu:K + 2 * nu + npix]
-    per_k = cand[npix:npix + K]
-    screen = True
-    for k in range(K):
-        d = leak * (times[k + 1] - times[k])
-        dk[k] = d
-        per_k[k] = 0
-        if not d >= 0.0:  # a rising reference: no screening
-            screen = False
-    n_ev = 0
-    net = 0
-    for c in range(nu):  # each column's range of the levels the sub-intervals test
-        l_max[c] = L[1, c] if K > 0 else 0.0
-        l_min[c] = l_max[c]
-    for k in range(2, K + 1):
-        for c in range(nu):
-            v = L[k, c]
-            l_max[c] = max(l_max[c], v)
-            l_min[c] = min(l_min[c], v)
-    for p in range(npix):
-        ref_end[p] = ref[p]
-    for k in range(K):  # the leak alone, every pixel
-        d = dk[k]
-        for p in range(npix):
-            ref_end[p] -= d
-    nc = 0
-    for p in range(npix):
-        c = col_of_pixel[p]
-        r0 = ref[p]
-        r1 = ref_end[p]
-        fire = (l_max[c] - r1 >= c_on[p]) | (r0 - l_min[c] >= c_off[p]) | (not screen)
-        cand[nc] = p
-        nc += fire
-        ref[p] = r0 if fire else r1
-    for i in range(nc):
-        p = cand[i]
-        c = col_of_pixel[p]
-        r = ref[p]
-        con = c_on[p]
-        coff = c_off[p]
-        tl = t_last[p]
-        for k in range(K):
-            r -= dk[k]
-            l1 = L[k + 1, c]
-            if l1 - r >= con or r - l1 >= coff:
-                t0 = times[k]
-                t1 = times[k + 1]
-                span = t1 - t0
-                l0 = L[k, c]
-                dl = l1 - l0
-                while True:
-                    if l1 - r >= con:
-                        level, pol = r + con, 1
-                    elif r - l1 >= coff:
-                        level, pol = r - coff, -1
-                    else:
-                        break
-                    if dl != 0.0:
-                        tc = t0 + (level - l0) / dl * span
-                        if tc < t0:
-                            tc = t0
-                        elif tc > t1:
-                            tc = t1
-                    else:
-                        tc = t0
-                    te = max(tc, tl + refr)
-                    if te > t1:
-                        break  # refractory: the crossing waits for the next interval
-                    r = level
-                    tl = te
-                    net += pol
-                    if store and n_ev < cap:
-                        ev_t[n_ev] = te
-                        ev_pix[n_ev] = p
-                        ev_p[n_ev] = pol
-                        ev_k[n_ev] = k
-                        per_k[k] += 1
-                    n_ev += 1
-        ref[p] = r
-        t_last[p] = tl
-    if store and n_ev <= cap and n_ev > 0:  # sub-interval by sub-interval, pixels in order (stable)
-        start = 0
-        for k in range(K):
-            m = per_k[k]
-            per_k[k] = start
-            start += m
-        for j in range(n_ev):  # each event's place, marked not moved yet (negative)
-            k = ev_k[j]
-            ev_k[j] = -1 - per_k[k]
-            per_k[k] += 1
-        for j in range(n_ev):  # move along the permutation's cycles, in place
-            if ev_k[j] >= 0:
-                continue
-            tj, pj, sj = ev_t[j], ev_pix[j], ev_p[j]
-            q = -1 - ev_k[j]
-            ev_k[j] = q
-            while q != j:
-                ev_t[q], tj = tj, ev_t[q]
-                ev_pix[q], pj = pj, ev_pix[q]
-                ev_p[q], sj = sj, ev_p[q]
-                nq = -1 - ev_k[q]
-                ev_k[q] = nq
-                q = nq
-            ev_t[j], ev_pix[j], ev_p[j] = tj, pj, sj
-    n_nz = 0
-    j = noise_pos[0]
-    t_start = times[0]
-    t_end = times[K]
-    while j < noise_t.shape[0] and noise_t[j] < t_end:
-        if noise_t[j] >= t_start:
-            net += noise_p[j]
-            m = n_ev + n_nz
-            if store and m < cap:
-                ev_t[m] = noise_t[j]
-                ev_pix[m] = noise_pix[j]
-                ev_p[m] = noise_p[j]
-            n_nz += 1
-        j += 1
-    noise_pos[0] = j
-    return n_ev, n_nz, net
-
-
 class KernelSensor:
     """The pixels of one kernel over one pattern: state, thresholds and event generation.
 
@@ -283,7 +129,6 @@ class KernelSensor:
         self._fn = fn
         self._f: Callable[[np.ndarray], np.ndarray] = lambda s: np.asarray(fn(s) + 0 * s, dtype=float)
         self.u_cols = kernel.column_u()
-        self._u_row = self.u_cols[None, :]
         self._u_first, self._u_last = float(self.u_cols.min()), float(self.u_cols.max())
         self.g = camera.fx / camera.Z
         n = kernel.nu * kernel.nv
@@ -312,6 +157,7 @@ class KernelSensor:
         self._ev_k = np.empty(cap, np.int32)
         self._work = np.empty(0)  # work arrays of the compiled window, sized by the first window
         self._cand = np.empty(0, np.int64)
+        self._args: tuple | None = None  # window_events' arguments after L and times
         # shot noise: one Poisson stream of (time, pixel, polarity), drawn ahead in blocks
         self._nz_rate = params.shot_rate * n
         self._nz_t = np.empty(0)
@@ -345,9 +191,14 @@ class KernelSensor:
             If a column sees past the pattern's range.
         """
         x = np.asarray(x_rel, dtype=float)
-        shift = self.g * x
-        self._check_range(x, float(shift.min()), float(shift.max()))
-        return self._levels(self._u_row - shift[:, None])
+        return self._levels(self._grid(x)[0])
+
+    def _grid(self, x: np.ndarray) -> tuple[np.ndarray, float, float]:
+        """Each sample's kernel columns on the pattern, u - g x (len(x), nu), range-checked; min, max of g x."""
+        u = np.empty((x.shape[0], self.u_cols.shape[0]))
+        lo, hi = column_grid(x, self.g, self.u_cols, u)
+        self._check_range(x, lo, hi)
+        return u, lo, hi
 
     def _check_range(self, x: np.ndarray, shift_min: float, shift_max: float) -> None:
         # the smallest (largest) u is the first (last) column minus the largest (smallest) shift:
@@ -390,6 +241,7 @@ class KernelSensor:
         self.ref = L[self.col_of_pixel].copy()
         self._last_L = L
         self._started = True
+        self._args = None
         if self.params.mismatch > 0:  # random initial residual, as in a camera that has been running
             self.ref -= self.rng.uniform(0, 1, self.ref.shape) * self.c_off
 
@@ -422,18 +274,20 @@ class KernelSensor:
     def _advance_levels(self, times: np.ndarray, L: np.ndarray) -> int:
         """:meth:`advance` from the window's log intensities (len(times), nu)."""
         self._last_L = L[-1]
-        n_pix = self.ref.shape[0]
         t0, t1 = float(times[0]), float(times[-1])
         if self._nz_rate > 0 and (t0 < self._clock - CLOCK_SLACK or t0 > self._nz_end or t1 > self._nz_end):
             self._draw_noise(t0, t1)
         self._clock = t1
+        n_pix = self.ref.shape[0]
         if self._cand.shape[0] != n_pix + len(times) - 1:
             self._work = np.empty(len(times) - 1 + 2 * self.kernel.nu + n_pix)
             self._cand = np.empty(n_pix + len(times) - 1, np.int64)
-        n_ev, n_nz, net = _window_events(
-            L if L.flags.c_contiguous else np.ascontiguousarray(L), times, self.col_of_pixel, self.ref, self.c_on,
-            self.c_off, self.t_last, self.params.refractory, self.leak, self._ev_t, self._ev_pix, self._ev_p,
-            self._ev_k, self.store, self._work, self._cand, self._nz_t, self._nz_pix, self._nz_p, self._nz_pos)
+            self._args = None
+        if self._args is None:  # the state and buffers the kernel works on (rebuilt when one is replaced)
+            self._args = (self.col_of_pixel, self.ref, self.c_on, self.c_off, self.t_last, self.params.refractory,
+                          self.leak, self._ev_t, self._ev_pix, self._ev_p, self._ev_k, self.store, self._work,
+                          self._cand, self._nz_t, self._nz_pix, self._nz_p, self._nz_pos)
+        n_ev, n_nz, net = window_events(L if L.flags.c_contiguous else np.ascontiguousarray(L), times, *self._args)
         n = n_ev + n_nz
         if self.store:
             if n > self._ev_t.shape[0]:
@@ -474,6 +328,7 @@ class KernelSensor:
         self._nz_pix = np.concatenate([q[1] for q in parts]).astype(np.int64)
         self._nz_p = np.concatenate([q[2] for q in parts]).astype(np.int8)
         self._nz_pos[0] = 0
+        self._args = None
 
     def residual(self) -> np.ndarray:
         """L - ref per pixel (for the exact count identity of the ideal camera).
@@ -564,11 +419,8 @@ class DvsCamera:
             raise SimulationError("DvsCamera.advance before start(): set the reference levels first")
         # both kernels see the same columns: one u for both (the same numbers as each alone)
         x = np.asarray(x_rel, dtype=float)
-        shift = q.g * x
-        lo, hi = float(shift.min()), float(shift.max())
-        q._check_range(x, lo, hi)
+        u, lo, hi = q._grid(x)
         lin._check_range(x, lo, hi)
-        u = q._u_row - shift[:, None]
         times = np.asarray(times, dtype=float)
         return q._advance_levels(times, q._levels(u)), lin._advance_levels(times, lin._levels(u))
 
