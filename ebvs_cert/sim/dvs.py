@@ -21,9 +21,10 @@ relative here to the camera's threshold C; refractory 0.5 ms) with shot noise
 0.5 Hz and leak 0.1 Hz per pixel;
 :meth:`DvsParams.ideal` turns every non-ideality off.
 
-The per-pixel loop is compiled by numba, one call per window and kernel; pixels that
-cannot fire in the window get the leak only (see :func:`.dvs_kernel.window_events`). Events come out
-as a numpy structured array with fields t (us), x, y (sensor pixel), p (+1 / -1).
+The pixel loop is compiled by numba, one call per window and kernel: a branch-free pass over
+every pixel per sub-interval, then the pixels that cross one by one (see
+:func:`.dvs_kernel.window_events`). Events come out as a numpy structured array with fields
+t (us), x, y (sensor pixel), p (+1 / -1).
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ import sympy as sp
 from ..events import EVENT_DTYPE
 from ..exceptions import ConfigError, SimulationError
 from ..setup import Camera, Kernel, Pattern, Setup, U
-from .dvs_kernel import column_grid, window_events
+from .dvs_kernel import column_grid, flag_buffer, window_events
 
 __all__ = ["DvsParams", "KernelSensor", "DvsCamera"]
 
@@ -154,9 +155,7 @@ class KernelSensor:
         self._ev_t = np.empty(cap)
         self._ev_pix = np.empty(cap, np.int64)
         self._ev_p = np.empty(cap, np.int8)
-        self._ev_k = np.empty(cap, np.int32)
-        self._work = np.empty(0)  # work arrays of the compiled window, sized by the first window
-        self._cand = np.empty(0, np.int64)
+        self._flags = flag_buffer(n)  # the compiled window's per-pixel crossing flags
         self._args: tuple | None = None  # window_events' arguments after L and times
         # shot noise: one Poisson stream of (time, pixel, polarity), drawn ahead in blocks
         self._nz_rate = params.shot_rate * n
@@ -278,15 +277,10 @@ class KernelSensor:
         if self._nz_rate > 0 and (t0 < self._clock - CLOCK_SLACK or t0 > self._nz_end or t1 > self._nz_end):
             self._draw_noise(t0, t1)
         self._clock = t1
-        n_pix = self.ref.shape[0]
-        if self._cand.shape[0] != n_pix + len(times) - 1:
-            self._work = np.empty(len(times) - 1 + 2 * self.kernel.nu + n_pix)
-            self._cand = np.empty(n_pix + len(times) - 1, np.int64)
-            self._args = None
         if self._args is None:  # the state and buffers the kernel works on (rebuilt when one is replaced)
-            self._args = (self.col_of_pixel, self.ref, self.c_on, self.c_off, self.t_last, self.params.refractory,
-                          self.leak, self._ev_t, self._ev_pix, self._ev_p, self._ev_k, self.store, self._work,
-                          self._cand, self._nz_t, self._nz_pix, self._nz_p, self._nz_pos)
+            self._args = (self.ref, self.c_on, self.c_off, self.t_last, self.params.refractory, self.leak,
+                          self._ev_t, self._ev_pix, self._ev_p, self.store, self._flags, self._nz_t, self._nz_pix,
+                          self._nz_p, self._nz_pos)
         n_ev, n_nz, net = window_events(L if L.flags.c_contiguous else np.ascontiguousarray(L), times, *self._args)
         n = n_ev + n_nz
         if self.store:

@@ -10,8 +10,18 @@ from __future__ import annotations
 import math
 
 import numba
+import numpy as np
 
-__all__ = ["column_grid", "window_events"]
+__all__ = ["column_grid", "window_events", "flag_buffer"]
+
+#: Multiplier of the de Bruijn sequence B(2, 6): (b * DEBRUIJN_MUL) >> 58 differs for every power
+#: of two b < 2**64, so a table finds a word's lowest set bit in one multiplication.
+DEBRUIJN_MUL = 0x03F79D71B4CB0A89
+#: Bit index of each lowest set bit, by (b * DEBRUIJN_MUL) >> 58.
+LOWEST_BIT = np.zeros(64, np.int64)
+for _i in range(64):
+    LOWEST_BIT[((1 << _i) * DEBRUIJN_MUL % (1 << 64)) >> 58] = _i
+del _i
 
 
 @numba.njit(cache=True)
@@ -51,8 +61,8 @@ def column_grid(x, g, u_cols, u):
 
 
 @numba.njit(cache=True)
-def window_events(L, times, col_of_pixel, ref, c_on, c_off, t_last, refr, leak, ev_t, ev_pix, ev_p, ev_k, store,
-                  work, cand, noise_t, noise_pix, noise_p, noise_pos):
+def window_events(L, times, ref, c_on, c_off, t_last, refr, leak, ev_t, ev_pix, ev_p, store, flags,
+                  noise_t, noise_pix, noise_p, noise_pos):
     """One window of every pixel, and the shot noise in it, in one compiled call.
 
     The rule per sub-interval [times[k], times[k + 1]] and pixel: the reference moves down
@@ -60,13 +70,13 @@ def window_events(L, times, col_of_pixel, ref, c_on, c_off, t_last, refr, leak, 
     threshold away from the reference (the event at the interpolated crossing time, delayed
     to the end of the refractory period or, past the sub-interval's end, left to the next).
 
-    Most pixels fire nothing in a window: the reference only falls between events (by the
-    leak), so a pixel whose reference at the window's end is more than its ON threshold below
-    every level of its column, and whose reference at the start is less than its OFF
-    threshold above every level, cannot fire. It gets the leak's subtractions only, in the
-    same order, so its reference is bit-identical. The others go through the sub-intervals
-    pixel by pixel; their events come out sub-interval by sub-interval, pixels in order
-    (as advancing every pixel through every sub-interval gives them).
+    Sub-interval by sub-interval, one pass over every pixel subtracts the leak and tests both
+    thresholds without a branch (vectorised along each row: a row's pixels see consecutive
+    columns); the pixels that pass are then found eight at a time from the byte flags and
+    fire one by one. Every pixel gets the same operations in the same order as when taken
+    alone (the leak's subtractions, the tests, the crossings), so the references, times and
+    counts are bit-identical to advancing each pixel through each sub-interval; the events
+    come out sub-interval by sub-interval, pixels in order.
 
     Parameters
     ----------
@@ -74,25 +84,19 @@ def window_events(L, times, col_of_pixel, ref, c_on, c_off, t_last, refr, leak, 
         (K + 1, nu) log intensity of each column at each sample (C order).
     times : numpy.ndarray
         The K + 1 sample times [s].
-    col_of_pixel : numpy.ndarray
-        Each pixel's column.
     ref, c_on, c_off, t_last : numpy.ndarray
-        Per pixel: reference level (updated), ON and OFF thresholds, time of the last event
-        [s] (updated).
+        Per pixel, pixel p in row p // nu and column p % nu: reference level (updated), ON
+        and OFF thresholds, time of the last event [s] (updated); C-contiguous.
     refr : float
         Refractory period [s].
     leak : float
         Fall of the reference per second.
-    ev_t, ev_pix, ev_p, ev_k : numpy.ndarray
-        Event buffers (time [s], pixel, polarity, and each stored event's sub-interval, then
-        its place); their length is the capacity.
+    ev_t, ev_pix, ev_p : numpy.ndarray
+        Event buffers (time [s], pixel, polarity); their length is the capacity.
     store : bool
         Fill the event buffers (else count only).
-    work : numpy.ndarray
-        K + 2 nu + npix floats (leak steps, column maxima and minima, references at the
-        window's end).
-    cand : numpy.ndarray
-        npix + K integers (candidates, events per sub-interval).
+    flags : numpy.ndarray
+        :func:`flag_buffer` of the pixels (zeros past the last pixel).
     noise_t, noise_pix, noise_p : numpy.ndarray
         The shot-noise stream (time [s], pixel, polarity), in time order.
     noise_pos : numpy.ndarray
@@ -107,60 +111,42 @@ def window_events(L, times, col_of_pixel, ref, c_on, c_off, t_last, refr, leak, 
     K = times.shape[0] - 1
     npix = ref.shape[0]
     nu = L.shape[1]
+    nv = npix // nu
     cap = ev_t.shape[0]
-    dk = work[:K]
-    l_max = work[K:K + nu]
-    l_min = work[K + nu:K + 2 * nu]
-    ref_end = work[K + 2 * nu:K + 2 * nu + npix]
-    per_k = cand[npix:npix + K]
-    screen = True
-    for k in range(K):
-        d = leak * (times[k + 1] - times[k])
-        dk[k] = d
-        per_k[k] = 0
-        if not d >= 0.0:  # a rising reference: no screening
-            screen = False
+    words = flags.view(np.uint64)
+    f2 = flags[:npix].reshape((nv, nu))
+    r2 = ref.reshape((nv, nu))
+    on2 = c_on.reshape((nv, nu))
+    off2 = c_off.reshape((nv, nu))
+    one = np.uint64(1)
     n_ev = 0
     net = 0
-    for c in range(nu):  # each column's range of the levels the sub-intervals test
-        l_max[c] = L[1, c] if K > 0 else 0.0
-        l_min[c] = l_max[c]
-    for k in range(2, K + 1):
-        for c in range(nu):
-            v = L[k, c]
-            l_max[c] = max(l_max[c], v)
-            l_min[c] = min(l_min[c], v)
-    for p in range(npix):
-        ref_end[p] = ref[p]
-    for k in range(K):  # the leak alone, every pixel
-        d = dk[k]
-        for p in range(npix):
-            ref_end[p] -= d
-    nc = 0
-    for p in range(npix):
-        c = col_of_pixel[p]
-        r0 = ref[p]
-        r1 = ref_end[p]
-        fire = (l_max[c] - r1 >= c_on[p]) | (r0 - l_min[c] >= c_off[p]) | (not screen)
-        cand[nc] = p
-        nc += fire
-        ref[p] = r0 if fire else r1
-    for i in range(nc):
-        p = cand[i]
-        c = col_of_pixel[p]
-        r = ref[p]
-        con = c_on[p]
-        coff = c_off[p]
-        tl = t_last[p]
-        for k in range(K):
-            r -= dk[k]
-            l1 = L[k + 1, c]
-            if l1 - r >= con or r - l1 >= coff:
-                t0 = times[k]
-                t1 = times[k + 1]
-                span = t1 - t0
+    for k in range(K):
+        t0 = times[k]
+        t1 = times[k + 1]
+        d = leak * (t1 - t0)
+        row = L[k + 1]
+        for v in range(nv):
+            for c in range(nu):
+                r = r2[v, c] - d
+                r2[v, c] = r
+                l1 = row[c]
+                f2[v, c] = np.uint8(l1 - r >= on2[v, c]) | np.uint8(r - l1 >= off2[v, c])
+        for w in range(words.shape[0]):
+            m = words[w]
+            while m != 0:  # each set byte's pixel, in order
+                b = m & (~m + one)
+                m ^= b
+                p = 8 * w + (LOWEST_BIT[(b * np.uint64(DEBRUIJN_MUL)) >> np.uint64(58)] >> 3)
+                c = p % nu
+                r = ref[p]
+                con = c_on[p]
+                coff = c_off[p]
+                l1 = row[c]
                 l0 = L[k, c]
+                span = t1 - t0
                 dl = l1 - l0
+                tl = t_last[p]
                 while True:
                     if l1 - r >= con:
                         level, pol = r + con, 1
@@ -186,35 +172,9 @@ def window_events(L, times, col_of_pixel, ref, c_on, c_off, t_last, refr, leak, 
                         ev_t[n_ev] = te
                         ev_pix[n_ev] = p
                         ev_p[n_ev] = pol
-                        ev_k[n_ev] = k
-                        per_k[k] += 1
                     n_ev += 1
-        ref[p] = r
-        t_last[p] = tl
-    if store and n_ev <= cap and n_ev > 0:  # sub-interval by sub-interval, pixels in order (stable)
-        start = 0
-        for k in range(K):
-            m = per_k[k]
-            per_k[k] = start
-            start += m
-        for j in range(n_ev):  # each event's place, marked not moved yet (negative)
-            k = ev_k[j]
-            ev_k[j] = -1 - per_k[k]
-            per_k[k] += 1
-        for j in range(n_ev):  # move along the permutation's cycles, in place
-            if ev_k[j] >= 0:
-                continue
-            tj, pj, sj = ev_t[j], ev_pix[j], ev_p[j]
-            q = -1 - ev_k[j]
-            ev_k[j] = q
-            while q != j:
-                ev_t[q], tj = tj, ev_t[q]
-                ev_pix[q], pj = pj, ev_pix[q]
-                ev_p[q], sj = sj, ev_p[q]
-                nq = -1 - ev_k[q]
-                ev_k[q] = nq
-                q = nq
-            ev_t[j], ev_pix[j], ev_p[j] = tj, pj, sj
+                ref[p] = r
+                t_last[p] = tl
     n_nz = 0
     j = noise_pos[0]
     t_start = times[0]
@@ -231,3 +191,19 @@ def window_events(L, times, col_of_pixel, ref, c_on, c_off, t_last, refr, leak, 
         j += 1
     noise_pos[0] = j
     return n_ev, n_nz, net
+
+
+def flag_buffer(npix: int) -> np.ndarray:
+    """The byte flags :func:`window_events` needs for ``npix`` pixels, whole 64-bit words of zeros.
+
+    Parameters
+    ----------
+    npix : int
+        Pixels of the kernel.
+
+    Returns
+    -------
+    numpy.ndarray
+        uint8 zeros, ``npix`` rounded up to a multiple of 8, 8-byte aligned.
+    """
+    return np.zeros((npix + 7) // 8, np.uint64).view(np.uint8)
