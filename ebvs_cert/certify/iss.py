@@ -10,9 +10,11 @@ xi' = A(t) xi + b d, b = [0, 1]^T, |d| <= d_max = K (h_max eps_l + v_max eps_q
   limsup ||xi|| <= 1 / sqrt(min_t lambda_min(P(t))) (proved by Gram matrices and
   verified on a grid, like :mod:`ebvs_cert.lyapunov`);
 * ``gamma_pp``: the exact asymptotic peak-to-peak gain
-  sup_t max_{||c|| = 1} int_{-inf}^t |c^T Phi(t, s) b| ds from one period plus a
-  geometric tail, with the bang-bang disturbance that attains it simulated as a
-  true lower bound (``worst_case_lower``).
+  sup_t max_{||c|| = 1} int_{-inf}^t |c^T Phi(t, s) b| ds: located by quadrature over one
+  period plus a geometric tail, then refined and evaluated between the exact switching
+  times of its bang-bang input (:func:`~ebvs_cert.certify.peak.refine_peak`); the bang-bang
+  input at the quadrature's optimum, simulated, is the lower bound (``worst_case_lower``),
+  so worst_case_lower <= gamma_pp <= certified radius always.
 
 A certified radius below the simulated worst case would be a bug; it raises
 :class:`~ebvs_cert.exceptions.CertificationError`.
@@ -34,7 +36,7 @@ from ..exceptions import CertificationError
 from .certificate import periodic_matrix, solve_status
 from .fourier import TrigMatrix
 from .ltv import PeriodicSystem, floquet, require_trig
-from .peak import PeakToPeak, peak_to_peak_gain, simulate_worst_case
+from .peak import PeakToPeak, peak_to_peak_gain, refine_peak, simulate_worst_case
 from .trigsdp import TrigPoly, check_sdp_size, gram_constraint, gram_lower_bound, gram_side
 
 __all__ = [
@@ -446,14 +448,18 @@ def iss_radius(sys: PeriodicSystem, d_max: float, paper_gain: float | None = Non
     if not (math.isfinite(d_max) and d_max >= 0):
         raise CertificationError(f"disturbance bound must be >= 0, got {d_max}")
     ell = invariant_ellipsoid(sys, degree=degree, b=b)
-    pp = peak_to_peak_gain(sys, b=b)
-    wc = simulate_worst_case(sys, pp, b=b) if math.isfinite(pp.gain) else math.inf
+    quad = peak_to_peak_gain(sys, b=b)
+    # lower: the bang-bang input at the quadrature's optimum, simulated; exact: that point refined
+    # (direction aligned, time searched), each value integrated between the switching times, so
+    # lower <= exact by construction
+    wc = simulate_worst_case(sys, quad, b=b) if math.isfinite(quad.gain) else math.inf
+    pp = refine_peak(sys, quad, b=b)
     r_unit = ell.radius_per_unit if ell.certified else None
     cert = r_unit * d_max if r_unit is not None else None
-    if r_unit is not None and r_unit < wc * (1 - 1e-9):
+    if r_unit is not None and r_unit < max(wc, pp.gain) * (1 - 1e-9):
         raise CertificationError(
             f"soundness bug: certified radius {ell.radius_per_unit:.6g} per unit is below the "
-            f"simulated worst case {wc:.6g}; please report this system"
+            f"attained worst case {max(wc, pp.gain):.6g}; please report this system"
         )
     status = ell.status if ell.certified else f"ISS radius not certified: {ell.status}"
     return IssResult(

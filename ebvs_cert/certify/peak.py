@@ -19,7 +19,7 @@ import scipy.optimize
 
 from .ltv import ATOL, RTOL, PeriodicSystem, floquet, transition_grid
 
-__all__ = ["PeakToPeak", "peak_to_peak_gain", "simulate_worst_case"]
+__all__ = ["PeakToPeak", "peak_to_peak_gain", "refine_peak", "simulate_worst_case"]
 
 
 @dataclass(frozen=True)
@@ -165,6 +165,107 @@ def peak_to_peak_gain(sys: PeriodicSystem, b: np.ndarray | None = None, n_r: int
     return PeakToPeak(best[0], float(best[1]), best[2], Hf.shape[1], time.perf_counter() - t0)
 
 
+#: Gauss-Legendre nodes per smooth piece of the bang-bang integral.
+GAUSS_NODES = 16
+#: Newton steps of each switching time (from the sampling grid's secant).
+NEWTON_STEPS = 5
+
+
+class _Adjoint:
+    """Phi(t_end, s) over the last period before t_end (one adjoint solve, dense output), and
+    the bang-bang state of any output direction from it (periodicity gives the earlier periods)."""
+
+    def __init__(self, sys: PeriodicSystem, t_end: float, b: np.ndarray, n_grid: int) -> None:
+        n, T = sys.n, sys.period
+        self.sys, self.b, self.n, self.T = sys, b, n, T
+        self.t0, self.t1 = t_end - T, t_end
+
+        def adj(s: float, y: np.ndarray) -> np.ndarray:
+            return (-sys.A(s).T @ y.reshape(n, n)).ravel()
+
+        self.sol = scipy.integrate.solve_ivp(adj, (t_end, t_end - T), np.eye(n).ravel(), method="DOP853",
+                                             rtol=RTOL, atol=ATOL, dense_output=True)
+        self.M = self.sol.sol(self.t0).reshape(n, n).T  # Phi(t_end, t_end - T)
+        self.s_grid = np.linspace(self.t0, self.t1, n_grid + 1)
+        self.G_grid = self.G(self.s_grid)
+
+    def G(self, s: np.ndarray) -> np.ndarray:
+        """Phi(t_end, s) b, shape (len(s), n)."""
+        L = self.sol.sol(s).reshape(self.n, self.n, -1)  # L(s) = Phi(t_end, s)^T
+        return np.einsum("abk,a->kb", L, self.b)
+
+    def dG(self, s: np.ndarray) -> np.ndarray:
+        """d/ds Phi(t_end, s) b = -Phi(t_end, s) A(s) b, shape (len(s), n)."""
+        L = self.sol.sol(s).reshape(self.n, self.n, -1)
+        Ab = np.einsum("kab,b->ka", self.sys.A_grid(s), self.b)
+        return -np.einsum("abk,ka->kb", L, Ab)
+
+    def state(self, c: np.ndarray, periods: int) -> np.ndarray:
+        """xi(t_end) from rest, ``periods`` periods of d(s) = sign(c^T Phi(t_end, s) b).
+
+        All periods at once: period k (counted back from t_end) sees the direction
+        c_k = (M^k)^T c; its switching times are the sign changes of c_k^T G on the grid,
+        refined by Newton steps (kept inside their grid cell), and each smooth piece is
+        integrated by Gauss-Legendre.
+        """
+        n, T = self.n, self.T
+        Ms = [np.eye(n)]
+        for _ in range(periods - 1):
+            Ms.append(Ms[-1] @ self.M)
+        Mk = np.stack(Ms)                                   # (K, n, n)
+        C = np.einsum("kab,a->kb", Mk, c)                   # c_k = (M^k)^T c
+        sig = self.G_grid @ C.T                             # (grid, K)
+        cell, k_of = np.nonzero(np.diff(np.sign(sig), axis=0) != 0)
+        lo, hi = self.s_grid[cell], self.s_grid[cell + 1]
+        f_lo, f_hi = sig[cell, k_of], sig[cell + 1, k_of]
+        r = lo + (hi - lo) * f_lo / (f_lo - f_hi)
+        for _ in range(NEWTON_STEPS):
+            if not r.size:
+                break
+            f = np.einsum("ka,ka->k", self.G(r), C[k_of])
+            df = np.einsum("ka,ka->k", self.dG(r), C[k_of])
+            step = np.where(df != 0, f / np.where(df != 0, df, 1.0), 0.0)
+            r = np.clip(r - step, lo, hi)
+        xg, wg = np.polynomial.legendre.leggauss(GAUSS_NODES)
+        nodes, weights, owner = [], [], []
+        for k in range(periods):
+            cuts = np.concatenate([[self.t0], np.sort(r[k_of == k]), [self.t1]])
+            m = np.maximum(1, np.ceil(np.diff(cuts) / (T / 16)).astype(int))
+            edges = np.concatenate([np.linspace(a_, b_, j + 1)[:-1] for a_, b_, j in zip(cuts[:-1], cuts[1:], m)]
+                                   + [[self.t1]])
+            e0, e1 = edges[:-1], edges[1:]
+            keep = e1 > e0
+            e0, e1 = e0[keep], e1[keep]
+            nodes.append((0.5 * (e0 + e1)[:, None] + 0.5 * (e1 - e0)[:, None] * xg).ravel())
+            weights.append((0.5 * (e1 - e0)[:, None] * wg).ravel())
+            owner.append(np.full(e0.size, k))
+        piece_k = np.concatenate(owner)
+        nd = np.concatenate(nodes)
+        w = np.concatenate(weights)
+        Gn = self.G(nd).reshape(-1, GAUSS_NODES, n)         # (pieces, nodes, n)
+        mid = Gn[:, GAUSS_NODES // 2 - 1] + Gn[:, GAUSS_NODES // 2]  # inside each smooth piece
+        sgn = np.sign(np.einsum("pa,pa->p", mid, C[piece_k]))
+        sgn[sgn == 0] = 1.0
+        part = np.einsum("p,pj,pjn->pn", sgn, w.reshape(-1, GAUSS_NODES), Gn)
+        per_k = np.zeros((periods, n))
+        np.add.at(per_k, piece_k, part)
+        return np.einsum("kab,kb->a", Mk, per_k)
+
+
+def _bang_bang_state(sys: PeriodicSystem, t_star: float, c: np.ndarray, b: np.ndarray, periods: int,
+                     n_grid: int) -> np.ndarray:
+    """xi(t_end) from rest under d(s) = sign(c^T Phi(t_end, s) b) over ``periods`` periods ending
+    at t_end = t_star + periods T: c^T xi(t_end) = int |c^T Phi(t_end, s) b| ds over the horizon.
+
+    One adjoint solve over the last period gives Phi(t_end, s) (dense output, rtol 1e-11); the
+    earlier periods follow by periodicity, Phi(t_end, s - k T) = M^k Phi(t_end, s) with
+    M = Phi(t_end, t_end - T). On each period the switching times are the roots of
+    c^T M^k Phi(t_end, s) b (sampled, bisected) and the integral is Gauss-Legendre on each
+    smooth piece (split to at most T / 16).
+    """
+    return _Adjoint(sys, t_star + periods * sys.period, b, n_grid).state(c, periods)
+
+
 def simulate_worst_case(sys: PeriodicSystem, pp: PeakToPeak, b: np.ndarray | None = None,
                         periods: int | None = None, n_grid: int = 2000) -> float:
     """||xi(t*)|| under the bang-bang d(s) = sign(c*^T Phi(t*, s) b), from rest.
@@ -191,37 +292,73 @@ def simulate_worst_case(sys: PeriodicSystem, pp: PeakToPeak, b: np.ndarray | Non
         ||xi(t*)|| after the simulated periods.
     """
     b = sys.B[:, 0] if b is None else np.asarray(b, dtype=float)
-    T = sys.period
     periods = periods or max(pp.periods, 1)
-    t_end = pp.t_star + periods * T
-    t_start = pp.t_star
-    # switching function sigma(s) = c^T Phi(t_end, s) b via the adjoint: lambda' = -A^T lambda
-    n = sys.n
-    s_grid = np.linspace(t_start, t_end, periods * n_grid + 1)
+    return float(np.linalg.norm(_bang_bang_state(sys, pp.t_star, pp.c_star, b, periods, n_grid)))
 
-    def adj(s: float, lam: np.ndarray) -> np.ndarray:
-        return -sys.A(s).T @ lam
 
-    sol = scipy.integrate.solve_ivp(adj, (t_end, t_start), pp.c_star, method="DOP853",
-                                    rtol=RTOL, atol=ATOL, dense_output=True)
-    lam = sol.sol(s_grid)  # lambda(s) = Phi(t_end, s)^T c
-    sigma = b @ lam
-    sign = np.sign(sigma)
-    # switching times by root refinement between sign changes
-    idx = np.nonzero(np.diff(sign) != 0)[0]
-    switches = []
-    for k in idx:
-        a_, b_ = s_grid[k], s_grid[k + 1]
-        try:
-            switches.append(scipy.optimize.brentq(lambda s: b @ sol.sol(s), a_, b_, xtol=1e-13))
-        except ValueError:
-            switches.append(0.5 * (a_ + b_))
-    cuts = [t_start, *switches, t_end]
-    x = np.zeros(n)
-    for a_, b_ in zip(cuts[:-1], cuts[1:]):
-        mid = 0.5 * (a_ + b_)
-        d = float(np.sign(b @ sol.sol(mid))) or 1.0
-        r = scipy.integrate.solve_ivp(lambda s, y, d=d: sys.A(s) @ y + b * d, (a_, b_), x,
-                                      method="DOP853", rtol=RTOL, atol=ATOL)
-        x = r.y[:, -1]
-    return float(np.linalg.norm(x))
+def refine_peak(sys: PeriodicSystem, pp: PeakToPeak, b: np.ndarray | None = None, n_grid: int = 2000,
+                steps: int = 6, tol: float = 1e-9) -> PeakToPeak:
+    """The peak-to-peak gain from the quadrature's optimum, evaluated exactly and refined.
+
+    For a fixed t, max_c int |c^T Phi(t, s) b| ds is the largest ||xi(t)|| over admissible
+    disturbances; the bang-bang input of a direction c gives xi, and c <- xi / ||xi|| never
+    decreases it (the alignment step), so it is iterated to a fixed point, where the value
+    equals ||xi(t)||: an attained worst case. t is refined by a golden-section search over the
+    quadrature's cell around t*. Each value is integrated between the exact switching times
+    (rtol 1e-11), not by quadrature of |.|, so the result is never below the simulated worst case.
+
+    Parameters
+    ----------
+    sys : PeriodicSystem
+        The error dynamics.
+    pp : PeakToPeak
+        The quadrature's optimum (:func:`peak_to_peak_gain`).
+    b : numpy.ndarray, optional
+        Disturbance direction; the system's B by default.
+    n_grid : int
+        Points per period where the switching function is sampled.
+    steps : int
+        Alignment and golden-section steps.
+    tol : float
+        The alignment stops when the direction moves less than this.
+
+    Returns
+    -------
+    PeakToPeak
+        ``gain`` = the refined attained value, at the refined (t*, c*).
+    """
+    if not math.isfinite(pp.gain):
+        return pp
+    t0 = time.perf_counter()
+    b = sys.B[:, 0] if b is None else np.asarray(b, dtype=float)
+    periods = max(pp.periods, 1)
+
+    def aligned(t: float, c: np.ndarray) -> tuple[float, np.ndarray]:
+        val = -1.0
+        adj = _Adjoint(sys, t + periods * sys.period, b, n_grid)
+        for _ in range(steps):
+            x = adj.state(c, periods)
+            val, c_new = float(np.linalg.norm(x)), x / max(float(np.linalg.norm(x)), 1e-300)
+            if np.linalg.norm(c_new - c) < tol:
+                break
+            c = c_new
+        return val, c
+
+    best_val, best_c = aligned(pp.t_star, np.asarray(pp.c_star, dtype=float))
+    best_t = pp.t_star
+    h = sys.period / 96
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    lo, hi = best_t - h, best_t + h
+    for _ in range(steps):
+        m1, m2 = hi - g * (hi - lo), lo + g * (hi - lo)
+        v1, c1 = aligned(m1, best_c)
+        v2, c2 = aligned(m2, best_c)
+        for v, t, c in ((v1, m1, c1), (v2, m2, c2)):
+            if v > best_val:
+                best_val, best_t, best_c = v, t, c
+        if v1 >= v2:
+            hi = m2
+        else:
+            lo = m1
+    return PeakToPeak(best_val, float(best_t % sys.period), best_c, periods,
+                      pp.seconds + time.perf_counter() - t0)

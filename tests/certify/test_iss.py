@@ -95,3 +95,39 @@ def test_ellipsoid_P_reachable_in_seconds(paper, paper_iss):
     assert back == paper_iss
     assert EllipsoidCertificate.from_dict(ell.to_dict()) == ell
     assert np.array_equal(back.ellipsoid.P(ts), P)
+
+
+#: The peak gain of the README's Mathieu example by an independent adjoint optimisation (the
+#: issue that asked for lower <= exact <= upper measured it: 19.9418).
+MATHIEU_ADJOINT_GAIN = 19.9418
+
+
+def test_lower_exact_upper_ordered_on_mathieu():
+    """The quadrature's gain was 0.1 % low (19.9226 < the simulated 19.9395); the refined gain
+    is evaluated between exact switching times, so lower <= exact <= upper holds."""
+    sys = PeriodicSystem.from_sympy("[[0, 1], [-(2 - 2*cos(2*t)), -0.2]]", "pi")
+    r = iss_radius(sys, 1.0)
+    assert r.worst_case_lower <= r.gamma_pp <= r.certified_radius
+    assert r.gamma_pp == pytest.approx(MATHIEU_ADJOINT_GAIN, abs=2e-4)
+
+
+def test_bang_bang_state_matches_a_forward_simulation():
+    """The periodicity-based bang-bang state against a plain forward integration of the same
+    input (its switching function from a fresh adjoint integration over the whole horizon)."""
+    import scipy.integrate
+
+    from ebvs_cert.certify.peak import _bang_bang_state
+
+    sys = PeriodicSystem.from_sympy("[[0, 1], [-(3 + 1.5*cos(t)), -0.6 + 0.3*sin(2*t)]]", "2*pi")
+    b = np.array([0.0, 1.0])
+    c = np.array([0.6, 0.8])
+    periods, t_star = 6, 0.7
+    x = _bang_bang_state(sys, t_star, c, b, periods, 2000)
+    t_end = t_star + periods * sys.period
+    adj = scipy.integrate.solve_ivp(lambda s, lam: -sys.A(s).T @ lam, (t_end, t_star), c, method="DOP853",
+                                    rtol=1e-12, atol=1e-14, dense_output=True)
+    fwd = scipy.integrate.solve_ivp(
+        lambda s, y: sys.A(s) @ y + b * np.sign(b @ adj.sol(s)), (t_star, t_end), np.zeros(2), method="LSODA",
+        rtol=1e-10, atol=1e-12, max_step=1e-3)
+    assert np.allclose(x, fwd.y[:, -1], rtol=1e-5, atol=1e-7)
+    assert c @ x > 0
