@@ -39,7 +39,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -70,6 +70,9 @@ START_SPLIT = 8
 KAPPA_SLACK = 0.25
 #: Fractions of the exact rate tried, after ``fraction``, when the proof fails.
 FALLBACK_FRACTIONS = (0.96, 0.95, 0.9, 0.8, 0.6, 0.4)
+#: The equation is solved at alpha_s = alpha + SHIFT (alpha* - alpha): with Q = I the margin is
+#: at least 1 for any alpha_s >= alpha, and a small shift keeps P (and kappa) small.
+SHIFT = 0.05
 #: Relative tolerance of the backward integration.
 ODE_RTOL = 1e-12
 #: Floating-point slack of evaluated bounds, in units of the round-off (n + degree) eps.
@@ -135,6 +138,28 @@ class OdeCertificate:
             out[sel] = np.moveaxis(cheb.chebval(x, self.coeffs[i]), -1, 0)
         return out[0] if np.ndim(t) == 0 else out
 
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, OdeCertificate):
+            return NotImplemented
+        return self.to_dict() == other.to_dict()
+
+    __hash__ = None  # type: ignore[assignment]  # arrays are not hashable
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> OdeCertificate:
+        """Read back :meth:`to_dict`.
+
+        Parameters
+        ----------
+        data : mapping
+            As :meth:`to_dict` returns it.
+
+        Returns
+        -------
+        OdeCertificate
+        """
+        return _ode_from_dict(data)
+
     def to_dict(self) -> dict[str, Any]:
         """The certificate as plain data (coefficients included).
 
@@ -148,6 +173,19 @@ class OdeCertificate:
                 "pieces": len(self.coeffs), "subintervals": self.subintervals,
                 "margin": None if math.isnan(self.margin) else self.margin, "seconds": self.seconds,
                 "breaks": self.breaks.tolist(), "coeffs": [c.tolist() for c in self.coeffs]}
+
+
+def _ode_from_dict(data: Mapping[str, Any]) -> OdeCertificate:
+    """Read back :meth:`OdeCertificate.to_dict`."""
+    def num(v: Any) -> float:
+        return math.nan if v is None else float(v)
+
+    return OdeCertificate(
+        certified=bool(data["certified"]), alpha=num(data["alpha"]), exact_rate=float(data["exact_rate"]),
+        solve_rate=num(data["solve_rate"]), kappa=None if data["kappa"] is None else float(data["kappa"]),
+        status=str(data["status"]), period=float(data["period"]), breaks=np.asarray(data["breaks"], dtype=float),
+        coeffs=tuple(np.asarray(c, dtype=float) for c in data["coeffs"]), subintervals=int(data["subintervals"]),
+        margin=num(data["margin"]), seconds={k: float(v) for k, v in data["seconds"].items()})
 
 
 def _refused(status: str, exact: float, period: float, t0: float) -> OdeCertificate:
@@ -402,7 +440,7 @@ def _certify_at(sys: PeriodicSystem, fl: FloquetResult, target: float, Q: np.nda
     t0 = time.perf_counter()
     exact, T = fl.rate, sys.period
     assert sys.trig is not None
-    alpha_s = 0.5 * (target + exact)
+    alpha_s = target + SHIFT * (exact - target)
     w = 2 * math.pi / T
     sec: dict[str, float] = {}
     try:

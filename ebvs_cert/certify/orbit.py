@@ -35,6 +35,7 @@ from .lyapunov import (
     check_lyapunov_size,
     max_certified_rate,
 )
+from .lyapunov_ode import OdeCertificate, certify_lyapunov_ode
 
 __all__ = ["orbit_system", "SetupCertificate", "certify_setup", "LOOP_MODELS"]
 
@@ -119,6 +120,9 @@ class SetupCertificate:
         The ISS radii of Corollary 2 and the certified ellipsoid (None when skipped).
     seconds : dict of str to float
         Time of each step.
+    ode : OdeCertificate or None
+        The Lyapunov-ODE route at 0.98 of the exact rate (tight by construction; P(t) proved
+        for every t), beside the SDP's.
     """
 
     floquet: FloquetResult
@@ -129,6 +133,7 @@ class SetupCertificate:
     constant_P: ConstantPCertificate
     iss: IssResult | None
     seconds: dict[str, float]
+    ode: OdeCertificate | None = None
 
     @property
     def certified(self) -> bool:
@@ -187,6 +192,7 @@ class SetupCertificate:
             "constant_P": self.constant_P.to_dict(),
             "iss": self.iss.to_dict() if self.iss is not None else None,
             "seconds": self.seconds,
+            "ode_route": None if self.ode is None else self.ode.to_dict(),
             "model": "paper",
             "floquet": fl,
             "rate_search": rs.to_dict(),
@@ -216,6 +222,7 @@ class SetupCertificate:
             constant_P=ConstantPCertificate.from_dict(data["constant_P"]),
             iss=None if data.get("iss") is None else IssResult.from_dict(data["iss"]),
             seconds={k: float(v) for k, v in data["seconds"].items()},
+            ode=None if data.get("ode_route") is None else OdeCertificate.from_dict(data["ode_route"]),
         )
 
 
@@ -295,6 +302,9 @@ def certify_setup(setup: Setup, degree: int | None = None, iss: bool = True,
     t0 = time.perf_counter()
     ks = kappa_star(sys, alpha_k) if fl.stable else math.inf
     sec["kappa_star"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    ode = certify_lyapunov_ode(sys, floquet_result=fl) if fl.stable else None
+    sec["ode_route"] = time.perf_counter() - t0
     res_iss = None
     if iss and fl.stable:
         t0 = time.perf_counter()
@@ -302,4 +312,4 @@ def certify_setup(setup: Setup, degree: int | None = None, iss: bool = True,
         res_iss = iss_radius(sys, setup.iss.disturbance_bound(setup.control.K), paper_gain=gain,
                              degree=iss_degree)
         sec["iss"] = time.perf_counter() - t0
-    return SetupCertificate(fl, rs, alpha_k, kc, ks, c1, res_iss, sec)
+    return SetupCertificate(fl, rs, alpha_k, kc, ks, c1, res_iss, sec, ode)

@@ -124,6 +124,9 @@ def print_certificate_table(out: dict[str, Any]) -> None:
     print(f"certified rate           {_g(rate)}"
           + (f"  ({out['certified_fraction_of_floquet']:.4f} of alpha*)" if rate else ""))
     print(f"status                   {out['status']}")
+    ode = out.get("ode_route")
+    if ode:
+        print(f"Lyapunov-ODE route       {ode['status']}")
     k = out["kappa"]
     print(f"kappa at alpha={k['alpha']:.6g}  periodic P: {_g(k['value'])}   exact kappa*: {k['kappa_star']:.6g}"
           f"   Corollary 1: {k['paper_kappa']:.6g}")

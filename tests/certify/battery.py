@@ -83,14 +83,16 @@ def battery():
         out[f"damped Mathieu q={q} r={r} c={c}"] = damped_mathieu(a, q, c)
     for n, seed in [(2, 1), (2, 2), (3, 4)]:
         out[f"random {n}x{n} seed {seed}"] = random_trig(n, seed)
+    out["random 6x6 seed 7"] = random_trig(6, 7, strength=1.0)
+    out["random 8x8 seed 8"] = random_trig(8, 8, strength=0.7)
     return out
 
 
 #: Random systems the Lyapunov-ODE route does not certify at 0.95 yet (not in the battery the
 #: tests require): their P(t) spans 8 orders of magnitude within one period (|P| from 40 to
 #: 2.4e9 at 0.9 of the rate), so with Q = I the proof's remainder needs more sub-intervals than
-#: its budget; measured: 3x3 seed 3 proved only 0.39 of the exact rate (117 s), 4x4 seed 5 0.80
-#: (113 s). A per-piece change of coordinates re-solved in those coordinates is the next step.
+#: its budget; measured: 3x3 seed 3 not certified (53 s), 4x4 seed 5 0.60 of the rate (76 s).
+#: A per-piece change of coordinates re-solved in those coordinates is the next step.
 HARD = {"random 3x3 seed 3": (3, 3), "random 4x4 seed 5": (4, 5)}
 
 

@@ -1,0 +1,54 @@
+"""Benchmark: the two certificate routes side by side on the battery of tests/certify/battery.py.
+
+Per system: the exact (Floquet) rate, then for the SDP route (degree 4 trigonometric P(t), the
+Floquet-anchored rate search) and for the Lyapunov-ODE route (periodic solution, proved for every t)
+the certified rate as a fraction of the exact rate, kappa, and the wall time; the ratio column is
+SDP time / ODE time.
+
+    python benchmarks/bench_routes.py
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "certify"))
+
+from battery import battery  # noqa: E402
+
+from ebvs_cert.certify.ltv import floquet  # noqa: E402
+from ebvs_cert.certify.lyapunov import max_certified_rate  # noqa: E402
+from ebvs_cert.certify.lyapunov_ode import certify_lyapunov_ode  # noqa: E402
+
+SDP_DEGREE = 4
+
+
+def _frac(rate: float | None, exact: float) -> str:
+    return "-" if rate is None or not math.isfinite(rate) else f"{rate / exact:.4f}"
+
+
+def main() -> None:
+    print(f"{'system':36s} {'n':>2s} {'exact':>9s} | {'SDP frac':>8s} {'kappa':>9s} {'s':>6s} | "
+          f"{'ODE frac':>8s} {'kappa':>9s} {'s':>6s} | {'SDP/ODE':>7s}")
+    for name, (sys_, _) in battery().items():
+        fl = floquet(sys_)
+        t0 = time.perf_counter()
+        rs = max_certified_rate(sys_, degree=SDP_DEGREE, fl=fl)
+        t_sdp = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        ode = certify_lyapunov_ode(sys_, floquet_result=fl)
+        t_ode = time.perf_counter() - t0
+        sdp_rate = rs.rate if rs.certified else None
+        sdp_kappa = rs.best.kappa if rs.certified and rs.best is not None else None
+        print(f"{name:36s} {sys_.n:2d} {fl.rate:9.5f} | {_frac(sdp_rate, fl.rate):>8s} "
+              f"{'-' if sdp_kappa is None else f'{sdp_kappa:9.4g}':>9s} {t_sdp:6.2f} | "
+              f"{_frac(ode.alpha if ode.certified else None, fl.rate):>8s} "
+              f"{'-' if ode.kappa is None else f'{ode.kappa:9.4g}':>9s} {t_ode:6.2f} | {t_sdp / t_ode:7.1f}",
+              flush=True)
+
+
+if __name__ == "__main__":
+    main()
