@@ -296,8 +296,8 @@ def simulate_worst_case(sys: PeriodicSystem, pp: PeakToPeak, b: np.ndarray | Non
     return float(np.linalg.norm(_bang_bang_state(sys, pp.t_star, pp.c_star, b, periods, n_grid)))
 
 
-def refine_peak(sys: PeriodicSystem, pp: PeakToPeak, b: np.ndarray | None = None, n_grid: int = 2000,
-                steps: int = 6, tol: float = 1e-9) -> PeakToPeak:
+def refine_peak(sys: PeriodicSystem, pp: PeakToPeak, b: np.ndarray | None = None, n_grid: int = 500,
+                steps: int = 4, tol: float = 1e-9) -> PeakToPeak:
     """The peak-to-peak gain from the quadrature's optimum, evaluated exactly and refined.
 
     For a fixed t, max_c int |c^T Phi(t, s) b| ds is the largest ||xi(t)|| over admissible

@@ -9,17 +9,20 @@ from ebvs_cert.runtime.simlink import sim_in_the_loop
 AMPLITUDE_TOL = 0.10  # of a
 CENTRE_TOL = 0.02     # [m]
 PERIOD_TOL = 0.02     # of the period
+#: Real-time seconds of the settling run (the loop starts on the orbit; 8 periods).
+SETTLE_SECONDS = 12.0
 
 
 @pytest.mark.slow
 def test_sim_in_the_loop_settles_on_the_orbit(paper):
-    """20 s of camera process + runtime over loopback in real time (law switched on the orbit's
-    velocity): the orbit's amplitude within 10 % of a, its centre near 0, latency reported."""
+    """12 s of camera process + runtime over loopback in real time (law switched on the
+    reference): the orbit's amplitude within 10 % of a, its centre near 0, latency reported."""
     s = dataclasses.replace(paper, control=dataclasses.replace(paper.control, switch="reference"))
-    r = sim_in_the_loop(s, duration=20.0)
+    r = sim_in_the_loop(s, duration=SETTLE_SECONDS)
     print({k: r[k] for k in ("amplitude", "center", "period", "orbit_error_rms", "latency_us_p50",
                              "latency_us_p99", "commands_received")})
-    assert r["camera_error"] is None and r["commands_received"] >= 3900
+    windows = SETTLE_SECONDS / paper.control.dt
+    assert r["camera_error"] is None and r["commands_received"] >= 0.975 * windows
     assert abs(r["amplitude"] - paper.orbit.a) <= AMPLITUDE_TOL * paper.orbit.a
     assert abs(r["center"]) < CENTRE_TOL
     assert abs(r["period"] - paper.orbit.period) <= PERIOD_TOL * paper.orbit.period
