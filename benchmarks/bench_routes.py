@@ -24,6 +24,8 @@ from ebvs_cert.certify.lyapunov import max_certified_rate  # noqa: E402
 from ebvs_cert.certify.lyapunov_ode import certify_lyapunov_ode  # noqa: E402
 
 SDP_DEGREE = 4
+#: Larger systems skip the SDP route here (its degree-4 SDP takes minutes at 6-8 states).
+SDP_MAX_STATES = 4
 
 
 def _frac(rate: float | None, exact: float) -> str:
@@ -36,17 +38,17 @@ def main() -> None:
     for name, (sys_, _) in battery().items():
         fl = floquet(sys_)
         t0 = time.perf_counter()
-        rs = max_certified_rate(sys_, degree=SDP_DEGREE, fl=fl)
+        rs = max_certified_rate(sys_, degree=SDP_DEGREE, fl=fl) if sys_.n <= SDP_MAX_STATES else None
         t_sdp = time.perf_counter() - t0
         t0 = time.perf_counter()
         ode = certify_lyapunov_ode(sys_, floquet_result=fl)
         t_ode = time.perf_counter() - t0
-        sdp_rate = rs.rate if rs.certified else None
-        sdp_kappa = rs.best.kappa if rs.certified and rs.best is not None else None
+        sdp_rate = rs.rate if rs is not None and rs.certified else None
+        sdp_kappa = rs.best.kappa if rs is not None and rs.certified and rs.best is not None else None
         print(f"{name:36s} {sys_.n:2d} {fl.rate:9.5f} | {_frac(sdp_rate, fl.rate):>8s} "
-              f"{'-' if sdp_kappa is None else f'{sdp_kappa:9.4g}':>9s} {t_sdp:6.2f} | "
+              f"{'-' if sdp_kappa is None else f'{sdp_kappa:9.4g}':>9s} {t_sdp if rs is not None else math.nan:6.2f} | "
               f"{_frac(ode.alpha if ode.certified else None, fl.rate):>8s} "
-              f"{'-' if ode.kappa is None else f'{ode.kappa:9.4g}':>9s} {t_ode:6.2f} | {t_sdp / t_ode:7.1f}",
+              f"{'-' if ode.kappa is None else f'{ode.kappa:9.4g}':>9s} {t_ode:6.2f} | {t_sdp / t_ode if rs is not None else math.nan:7.1f}",
               flush=True)
 
 
