@@ -23,8 +23,20 @@ def one_line_error(capsys):
     return err
 
 
-def test_certify_json(capsys):
-    rc, data = run_json(capsys, "certify", "--model", "paper", "--json")
+@pytest.fixture(scope="module")
+def paper_json():
+    """``certify --model paper --json`` run once for the tests that read its output."""
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = main(["certify", "--model", "paper", "--json"])
+    return rc, json.loads(buf.getvalue())
+
+
+def test_certify_json(paper_json):
+    rc, data = paper_json
     assert rc == 0
     assert data["constant_P"]["alpha"] == pytest.approx(0.116941, rel=5e-6)
 
@@ -36,9 +48,9 @@ def test_bad_config_exit_code(tmp_path, capsys):
     assert "unknown key" in capsys.readouterr().err
 
 
-def test_certify_json_acceptance(capsys):
+def test_certify_json_acceptance(paper_json):
     """Issue 3 acceptance on the paper's setup (the paper's model)."""
-    rc, d = run_json(capsys, "certify", "--model", "paper", "--json")
+    rc, d = paper_json
     assert rc == 0
     assert d["certified"] is True
     assert d["certified_rate"] >= 0.99 * d["floquet_rate"]
