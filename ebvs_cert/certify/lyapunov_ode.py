@@ -13,13 +13,16 @@ represented is then *proved*, not trusted: at every t in [0, T]
 
     P~(t) > 0   and   R(t) = P~'(t) + A^T P~ + P~ A + 2 alpha P~ < 0    (alpha < alpha_s),
 
-by bisection into sub-intervals I = [c - r, c + r]: lambda_max(R(c)) plus a floating-point
-error bound plus r sup_I ||R'|| must be negative, where sup_I ||R'|| is bounded entrywise
-from the interpolants' derivatives at c, their coefficient sums, and A's Fourier
-coefficients (so the bound holds for every t of I, not at sample points only); P~ likewise.
-The exact solution satisfies R = -Q - 2 (alpha_s - alpha) P, so the margin scales with P and
-the proof closes for any alpha < alpha*: the route is tight by construction. The tiny jumps of
-the interpolants at the junctions (float rounding) are charged to the rate.
+by bisection into sub-intervals I = [c - r, c + r]: with R(c + s) = R(c) + s R'(c) +
+s^2/2 R''(c) + s^3/6 R'''(xi), the bound max(lambda_max(R(c) -+ r R'(c))) + r^2/2
+max(lambda_max R''(c), 0) + r^3/6 sup_I |R'''| + a floating-point error bound must be
+negative; R, R' and R'' at c are evaluated (their cancellations kept) and only sup_I |R'''|
+is bounded entrywise, from the polynomial's finite Taylor sums at c and A's Fourier
+coefficients, so the bound holds for every t of I, not at sample points only; P~ > 0
+likewise. The exact solution satisfies R = -Q - 2 (alpha_s - alpha) P, a margin of at least
+lambda_min(Q) for any alpha_s >= alpha, so the proof closes for any alpha < alpha* as far as
+double precision resolves P: the route is tight by construction. The tiny jumps of the
+interpolants at the junctions (float rounding) are charged to the rate.
 
 This needs A(t) as a trigonometric polynomial (its exact derivative bounds);
 :class:`~ebvs_cert.certify.ltv.PeriodicSystem` keeps one whenever A is given that way.
