@@ -1,6 +1,3 @@
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -8,23 +5,6 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data"
-
-
-def pytest_configure(config):
-    """In the controller (not in xdist workers): compile the event kernels once, in the
-    background (tests/_prewarm.py), so that on a fresh machine the workers load them from
-    numba's cache instead of each compiling the same kernels at once. EBVS_NO_PREWARM=1 skips it."""
-    if hasattr(config, "workerinput") or os.environ.get("EBVS_NO_PREWARM"):
-        return
-    config._ebvs_prewarm = subprocess.Popen([sys.executable, str(ROOT / "tests" / "_prewarm.py")],
-                                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-
-
-def pytest_unconfigure(config):
-    proc = getattr(config, "_ebvs_prewarm", None)
-    if proc is not None and proc.poll() is None:
-        proc.terminate()
-        proc.wait(timeout=30)
 
 
 @pytest.fixture(scope="session")
