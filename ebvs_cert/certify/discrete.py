@@ -34,7 +34,7 @@ import numpy as np
 
 from ..exceptions import CertificationError, ConfigError
 
-__all__ = ["discrete_monodromy", "discrete_rate", "DiscreteCertificate", "discrete_certificate",
+__all__ = ["solve_stein", "discrete_monodromy", "discrete_rate", "DiscreteCertificate", "discrete_certificate",
            "verify_discrete_certificate", "max_discrete_rate"]
 
 #: Unit round-off of float64.
@@ -203,7 +203,7 @@ def discrete_certificate(As: Sequence[np.ndarray], dt: float, alpha: float, Q: n
         W += Phi.T @ Q @ Phi
         Phi = A @ Phi
     try:
-        P0 = _solve_stein(M.T, W)
+        P0 = solve_stein(M.T, W)
     except (np.linalg.LinAlgError, ValueError) as exc:
         return fail(f"the discrete Lyapunov equation could not be solved ({exc})")
     N = len(As)
@@ -229,10 +229,24 @@ def discrete_certificate(As: Sequence[np.ndarray], dt: float, alpha: float, Q: n
                                f"(verified margin {margin:.2g}, kappa {kappa:.4g})")
 
 
-def _solve_stein(a: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """X with a X a^T - X + q = 0 (the discrete Lyapunov equation), by the Kronecker form
-    (I - a (x) a) vec X = vec q: what scipy's ``solve_discrete_lyapunov`` does for small n,
-    without its import."""
+def solve_stein(a: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """X with a X a^T - X + q = 0 (the discrete Lyapunov equation).
+
+    By the Kronecker form (I - a (x) a) vec X = vec q: what scipy's ``solve_discrete_lyapunov``
+    does for small n, without its import.
+
+    Parameters
+    ----------
+    a : numpy.ndarray
+        (n, n), spectral radius below 1.
+    q : numpy.ndarray
+        (n, n) right-hand side.
+
+    Returns
+    -------
+    numpy.ndarray
+        The (n, n) solution X.
+    """
     n = a.shape[0]
     x = np.linalg.solve(np.eye(n * n) - np.kron(a, a), q.reshape(-1))
     return x.reshape(n, n)

@@ -50,6 +50,7 @@ import numpy as np
 from numpy.polynomial import chebyshev as cheb
 
 from ..exceptions import CertificationError
+from .discrete import solve_stein
 from .fourier import TrigMatrix
 from .ltv import FloquetResult, PeriodicSystem, floquet
 
@@ -258,8 +259,7 @@ def periodic_lyapunov_solution(sys: PeriodicSystem, alpha_s: float, times: np.nd
 
     W = backwards(np.zeros((n, n)), None).y[:, -1].reshape(n, n)  # int_0^T Phi_s^T Q Phi_s
     W = 0.5 * (W + W.T)
-    # P(0) = Ms^T P(0) Ms + W, by the Kronecker form (n <= 8: 64 x 64)
-    P0 = np.linalg.solve(np.eye(n * n) - np.kron(Ms.T, Ms.T), W.reshape(-1)).reshape(n, n)
+    P0 = solve_stein(Ms.T, W)  # P(0) = Ms^T P(0) Ms + W
     P0 = 0.5 * (P0 + P0.T)
     uniq, inv = np.unique(times, return_inverse=True)
     sol = backwards(P0, uniq[::-1])

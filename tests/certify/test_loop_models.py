@@ -9,7 +9,7 @@ import pytest
 import scipy.linalg
 import sympy as sp
 
-from ebvs_cert.certify.discrete import _solve_stein
+from ebvs_cert.certify.discrete import solve_stein
 from ebvs_cert.certify.loop_models import (
     TAIL_TOL,
     _with_quantisation,
@@ -64,7 +64,7 @@ def test_stein_solver_matches_scipy(n):
     a /= 1.1 * np.max(np.abs(np.linalg.eigvals(a)))
     q = rng.normal(size=(n, n))
     q = q @ q.T
-    x = _solve_stein(a, q)
+    x = solve_stein(a, q)
     assert np.allclose(x, scipy.linalg.solve_discrete_lyapunov(a, q), rtol=1e-9, atol=1e-12)
     assert np.allclose(a @ x @ a.T - x + q, 0.0, atol=1e-9 * np.abs(x).max())
 
