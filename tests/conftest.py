@@ -1,7 +1,15 @@
+import os
 from pathlib import Path
 
-import numpy as np
-import pytest
+# pytest-xdist runs one worker per core; a BLAS or OpenMP pool per worker on top of that
+# oversubscribes the cores (OpenBLAS threads spin while they wait), which slowed
+# everything else, the numba compiles most of all. One thread per worker. Set before
+# numpy is imported here; the workers import it first through this file.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data"
