@@ -18,7 +18,9 @@ def cmd_paper_check(args: argparse.Namespace) -> int:
     Parameters
     ----------
     args : argparse.Namespace
-        ``simulation``, ``out`` (figure folder, created up front) and ``json``.
+        ``simulation``, ``out`` (figure folder, created up front) and ``json``; optionally
+        ``seeds``, ``repeats`` and ``table1_seconds`` (Table 1's camera seeds, motion
+        repetitions and run length; the library's defaults when absent or None).
 
     Returns
     -------
@@ -31,5 +33,7 @@ def cmd_paper_check(args: argparse.Namespace) -> int:
             check_output_dir(args.out, "--out")
         buf = io.StringIO()
         with contextlib.redirect_stdout(buf) if args.json else contextlib.nullcontext():
-            claims += paper_claims.simulation_claims(out_dir=args.out)
+            opts = {k: getattr(args, k) for k in ("seeds", "repeats", "table1_seconds")
+                    if getattr(args, k, None) is not None}
+            claims += paper_claims.simulation_claims(out_dir=args.out, **opts)
     return paper_claims.run(claims, as_json=args.json)

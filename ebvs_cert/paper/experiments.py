@@ -3,78 +3,28 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import numpy as np
 
 from ..setup import paper_setup
 from ..sim.closed_loop import SimConfig, plot_simulation, simulate
-from ..sim.study import table1_grid
-from .printed import FIG5A, FIG5B, TABLE1_GRID
+from .figures import plot_fig5
+from .printed import FIG5A, FIG5B
 from .registry import Claim, numeric_claim, qualitative_claim
+from .table1 import table1_claims
 
 __all__ = ["table1_claims", "fig5a_claims", "fig5b_claims", "simulation_claims"]
 
 
-def table1_claims(duration: float = 20.0, out_dir: str | None = None) -> list[Claim]:
-    """Table 1's estimator study in simulation, with the paper's qualitative claims.
-
-    Parameters
-    ----------
-    duration : float
-        Length of each open-loop run [s].
-    out_dir : str, optional
-        Unused here (no figure); accepted so every experiment has the same call.
-
-    Returns
-    -------
-    list of Claim
-    """
-    rows = table1_grid(duration=duration)
-    print(f"{'v_max':>6} {'sigma':>6} {'k':>9} {'||e_q||':>9} {'eps_q':>8} {'||e_l||':>9} {'eps_l':>8}"
-          "   (paper's printed values: not available to this project)")
-    for r in rows:
-        print(f"{r.v_max:6.2f} {r.sigma:6.0f} {r.k:9.3e} {r.e_q:9.5f} {r.eps_q:8.5f} {r.e_l:9.5f} {r.eps_l:8.5f}")
-    by = {(r.v_max, r.sigma, r.k): r for r in rows}
-    grow = all(by[(0.65, s, k)].e_q > by[(0.45, s, k)].e_q and by[(0.65, s, k)].e_l > by[(0.45, s, k)].e_l
-               for s in TABLE1_GRID["sigma"] for k in TABLE1_GRID["k"])
-
-    def spread(attr, key_index):
-        worst = 0.0
-        for r in rows:
-            key = [r.v_max, r.sigma, r.k]
-            alt = list(key)
-            vals = TABLE1_GRID[["v_max", "sigma", "k"][key_index]]
-            alt[key_index] = vals[1] if key[key_index] == vals[0] else vals[0]
-            o = by[tuple(alt)]
-            worst = max(worst, abs(getattr(r, attr) - getattr(o, attr)) / max(getattr(r, attr), getattr(o, attr)))
-        return worst
-
-    sq, sk = spread("e_q", 1), spread("e_l", 2)
-    within = all(r.e_q <= r.eps_q and r.e_l <= r.eps_l for r in rows)
-    return [
-        qualitative_claim("table1.errors_grow_with_vmax", "errors grow with v_max and a_max", grow,
-                     "both ||e_q|| and ||e_l|| grow from v_max = 0.45 to 0.65 in every cell"),
-        qualitative_claim(
-            "table1.independent_of_sigma_k", "errors nearly independent of sigma and k",
-            sq < 0.2 and sk < 0.2, f"largest relative change: e_q with sigma {sq:.2f}, e_l with k {sk:.2f}",
-            f"in simulation e_q changes by {sq:.0%} between sigma = 330 and 430 and e_l by {sk:.0%} "
-            "between the two k: the DVS threshold quantisation and its hysteresis after each "
-            "reversal scale with the pattern's contrast, which the ideal event model of Theorem 1 "
-            "does not contain",
-        ),
-        qualitative_claim(
-            "table1.within_theorem1", "estimation errors within the Theorem 1 bounds", within,
-            "every calibrated error is below eps",
-            "calibrated simulated-DVS errors exceed eps in some cells (e_l up to "
-            f"{max(r.e_l / r.eps_l for r in rows):.1f} eps_l): Theorem 1 bounds the ideal event "
-            "count (tests check that bound on every window); integer events, mismatch, noise and "
-            "the median filter add errors it does not model",
-        ),
-    ]
-
-
 def _with_switch(setup, switch):
     return dataclasses.replace(setup, control=dataclasses.replace(setup.control, switch=switch))
+
+
+def _save_fig5(res, setup, path, title):
+    import matplotlib.pyplot as plt
+
+    plt.close(plot_fig5(res, setup.orbit.a, setup.orbit.omega, path, title))
 
 
 def _v_hat_switch_explain(printed: float, reproduced: float) -> str | None:
@@ -92,7 +42,9 @@ def fig5a_claims(out_dir: str | None = None) -> list[Claim]:
     Parameters
     ----------
     out_dir : str, optional
-        Folder for the figures (``fig5a.png``, ``fig5a_reference_switch.png``).
+        Folder for the figures: the paper's plot form ``fig5a_paper.png`` (law (8) switched on
+        v_hat) and ``fig5a_paper_reference_switch.png``, and the diagnostics ``fig5a.png``,
+        ``fig5a_reference_switch.png``.
 
     Returns
     -------
@@ -105,6 +57,8 @@ def fig5a_claims(out_dir: str | None = None) -> list[Claim]:
         plot_simulation(runs["v_hat"], f"{out_dir}/fig5a.png", title="Fig. 5A: fixed target, events in the loop")
         plot_simulation(runs["reference"], f"{out_dir}/fig5a_reference_switch.png",
                         title="Fig. 5A, law switched on the orbit's velocity")
+        for sw, name in (("v_hat", "fig5a_paper"), ("reference", "fig5a_paper_reference_switch")):
+            _save_fig5(runs[sw], s, f"{out_dir}/{name}.png", f"Fig. 5A: fixed target, law (8) switched on {sw}")
     for sw, r in runs.items():
         m = r.metrics
         print(f"Fig. 5A ({sw} switch): amplitude {m['amplitude']:.4f} m (a = {FIG5A['a']}), centre "
@@ -131,7 +85,9 @@ def fig5b_claims(out_dir: str | None = None) -> list[Claim]:
     Parameters
     ----------
     out_dir : str, optional
-        Folder for the figures (``fig5b.png``, ``fig5b_reference_switch.png``).
+        Folder for the figures: the paper's plot form ``fig5b_paper.png`` and
+        ``fig5b_paper_reference_switch.png``, and the diagnostics ``fig5b.png``,
+        ``fig5b_reference_switch.png``.
 
     Returns
     -------
@@ -148,6 +104,8 @@ def fig5b_claims(out_dir: str | None = None) -> list[Claim]:
             name = "fig5b" if sw == "v_hat" else "fig5b_reference_switch"
             plot_simulation(r, f"{out_dir}/{name}.png",
                             title=f"Fig. 5B: target switched between -0.085 and +0.085 m ({sw} switch)")
+            _save_fig5(r, s, f"{out_dir}/{name.replace('fig5b', 'fig5b_paper')}.png",
+                       f"Fig. 5B: target switched between -0.085 and +0.085 m, law (8) switched on {sw}")
         centres = []
         for k in range(3):
             sel = (r.t > 20 * k + 12) & (r.t < 20 * (k + 1))
@@ -173,16 +131,25 @@ def fig5b_claims(out_dir: str | None = None) -> list[Claim]:
     return claims
 
 
-def simulation_claims(out_dir: str | None = None) -> list[Claim]:
+def simulation_claims(out_dir: str | None = None, seeds: int | None = None, repeats: int | None = None,
+                      table1_seconds: float | None = None) -> list[Claim]:
     """Every simulated experiment: Table 1, Fig. 5A, Fig. 5B.
 
     Parameters
     ----------
     out_dir : str, optional
         Folder for the figures.
+    seeds : int, optional
+        Camera seeds per Table 1 trial (default :data:`.table1.TABLE1_SEEDS`).
+    repeats : int, optional
+        Motion repetitions per camera seed (default :data:`.table1.TABLE1_REPEATS`).
+    table1_seconds : float, optional
+        Length of each Table 1 run [s] (default :data:`.table1.TABLE1_SECONDS`).
 
     Returns
     -------
     list of Claim
     """
-    return table1_claims(out_dir=out_dir) + fig5a_claims(out_dir) + fig5b_claims(out_dir)
+    opts: dict[str, Any] = {k: v for k, v in (("seeds", seeds), ("repeats", repeats),
+                                              ("duration", table1_seconds)) if v is not None}
+    return table1_claims(out_dir=out_dir, **opts) + fig5a_claims(out_dir) + fig5b_claims(out_dir)

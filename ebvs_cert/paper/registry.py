@@ -54,6 +54,8 @@ class Claim:
     tolerance: float
     status: str
     note: str
+    detail: dict | None = None
+    """Extra numbers behind the claim (e.g. both norms with their spread), or None."""
 
     def to_dict(self) -> dict:
         """The claim as a plain dict (JSON-ready).
@@ -67,7 +69,7 @@ class Claim:
 
 def numeric_claim(
     cid: str, text: str, printed: float, reproduced: float, tol: float | None = None,
-    explain: Callable[[float, float], str | None] | None = None, note: str = "",
+    explain: Callable[[float, float], str | None] | None = None, note: str = "", detail: dict | None = None,
 ) -> Claim:
     """Compare a printed number with ours.
 
@@ -87,6 +89,8 @@ def numeric_claim(
         ``explain(printed, reproduced)`` returns the reason of a difference, or None.
     note : str
         Note kept when there is no explanation.
+    detail : dict, optional
+        Extra numbers kept with the claim.
 
     Returns
     -------
@@ -100,7 +104,7 @@ def numeric_claim(
     else:
         why = explain(printed, reproduced) if explain else None
         status, note = ("differs", why) if why else ("mismatch", note or "no explanation")
-    return Claim(cid, text, printed, float(reproduced), float(rel), tol, status, note)
+    return Claim(cid, text, printed, float(reproduced), float(rel), tol, status, note, detail)
 
 
 def symbolic_claim(cid: str, text: str, printed: sp.Expr, reproduced: sp.Expr) -> Claim:

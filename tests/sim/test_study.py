@@ -12,13 +12,18 @@ from ebvs_cert.exceptions import ConfigError
 from ebvs_cert.model.estimator import theoretical_alphas
 from ebvs_cert.sim.dvs import DvsCamera, DvsParams
 from ebvs_cert.sim.study import (
+    TABLE1_TRIALS,
     Motion,
     StudyResult,
     calibrate_alphas,
     calibrate_from_recording,
     estimator_study,
     medfilt,
+    paper_norm,
     random_oscillation,
+    rms_norm,
+    table1_grid,
+    table1_study,
 )
 
 #: Relative agreement of a numerical derivative with the motion's exact velocity.
@@ -28,6 +33,8 @@ ALPHA_RATIO_RANGE = (0.5, 2.0)
 #: A recording's constants against the simulator's own calibration of the same camera.
 CALIBRATION_REL = 0.1
 STUDY_SECONDS = 4.0
+#: Runs of the Table 1 study tests [s]: short, the statistics are what is checked.
+SHORT_SECONDS = 0.4
 
 
 def test_random_oscillation_speed_bound_is_exact():
@@ -69,6 +76,55 @@ def test_study_is_deterministic_and_round_trips(paper, study):
     assert StudyResult.from_dict(d) == study
     with pytest.raises(ConfigError, match="keys"):
         StudyResult.from_dict({**d, "extra": 1})
+
+
+def test_both_norms_by_hand():
+    e = np.array([1.0, -2.0, 2.0])  # ||e||_2 = 3 over N_s = 3 samples
+    assert paper_norm(e) == pytest.approx(1.0, rel=1e-15)
+    assert rms_norm(e) == pytest.approx(math.sqrt(3.0), rel=1e-15)
+    e = np.full(400, 0.01)  # a constant error: RMS is the constant, the paper's norm 1/sqrt(N_s) of it
+    assert rms_norm(e) == pytest.approx(0.01) and paper_norm(e) == pytest.approx(0.01 / 20)
+
+
+def test_study_reports_both_norms(paper, study):
+    """The paper's (1/N_s)||e||_2 is the RMS over sqrt(N_s); both from the same residuals."""
+    assert study.motion == "protocol" and study.windows == int(round(STUDY_SECONDS / paper.control.dt))
+    for m in ("e_q", "e_l"):
+        assert getattr(study, f"{m}_paper") == pytest.approx(getattr(study, m) / math.sqrt(study.windows), rel=1e-12)
+    osc = estimator_study(paper, v_max=0.45, duration=1.0, motion="oscillation")
+    assert osc.motion == "oscillation" and osc.e_q != estimator_study(paper, v_max=0.45, duration=1.0).e_q
+
+
+def test_table1_study_seeds_and_repeats(paper):
+    trials = [TABLE1_TRIALS[0], TABLE1_TRIALS[1]]
+    rows = table1_study(paper, duration=SHORT_SECONDS, seeds=[3, 4], repeats=2, trials=trials)
+    assert [r.trial for r in rows] == [1, 2] and [(r.v_max, r.a_max) for r in rows] == [(0.45, 2.0), (0.65, 3.0)]
+    for r in rows:
+        assert len(r.runs) == 4
+        assert [(x.seed, x.camera_seed) for x in r.runs] == [(0, 3), (0, 4), (1, 3), (1, 4)]
+        st = r.stats("e_l")
+        vals = r.values("e_l")
+        assert st["n"] == 4 and st["mean"] == pytest.approx(vals.mean()) and st["std"] == pytest.approx(vals.std(ddof=1))
+        assert st["std"] > 0 and st["min"] < st["max"]
+        d = r.to_dict()
+        assert d["stats"]["e_q_paper"]["n"] == 4 and len(d["runs"]) == 4
+    # one camera seed, one repetition: no spread, and the run is estimator_study's
+    one = table1_study(paper, duration=SHORT_SECONDS, seeds=1, trials=trials[:1])[0]
+    assert one.stats("e_q")["std"] == 0.0
+    assert one.runs[0] == estimator_study(paper, 0.45, 330.0, 1.299e-3, SHORT_SECONDS, a_max=2.0, seed=0,
+                                          camera_seed=0)
+    with pytest.raises(ConfigError, match="at least one"):
+        table1_study(paper, duration=SHORT_SECONDS, seeds=[], trials=trials)
+
+
+def test_table1_grid_order(paper):
+    rows = table1_grid(paper, duration=0.2)
+    assert [(r.v_max, r.sigma, r.k) for r in rows[:3]] == [(0.45, 330.0, 1.299e-3), (0.45, 330.0, 2.205e-3),
+                                                          (0.45, 430.0, 1.299e-3)]
+    assert {r.a_max for r in rows[:4]} == {2.0} and {r.a_max for r in rows[4:]} == {3.0}
+    # the paper's trial order: v_max fastest, then k, then sigma
+    assert [t[:3] for t in TABLE1_TRIALS[:3]] == [(0.45, 2.0, 330.0), (0.65, 3.0, 330.0), (0.45, 2.0, 330.0)]
+    assert TABLE1_TRIALS[2][3] == 2.205e-3 and TABLE1_TRIALS[4][2] == 430.0
 
 
 def test_study_pattern_parameters(paper):
