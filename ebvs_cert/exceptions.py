@@ -18,6 +18,7 @@ __all__ = [
     "ActuatorError",
     "CodegenError",
     "SimulationError",
+    "ExecutorError",
 ]
 
 
@@ -59,3 +60,7 @@ class CodegenError(EbvsError, RuntimeError):
 
 class SimulationError(EbvsError, RuntimeError):
     """A simulation cannot run as asked (too short, diverged, bad output path)."""
+
+
+class ExecutorError(EbvsError, ValueError):
+    """A sweep cannot run where asked: a bad executor spec, dask missing, a scheduler out of reach."""

@@ -19,11 +19,12 @@ MAX_LINES = 600
 LAYERS = {
     "exceptions": 0,
     "lazy": 0,
+    "executor": 0,
     "setup": 1,
     "model": 2,
     "certify": 3,
     "events": 3,
-    "design": 4,
+    "design": 6,
     "codegen": 4,
     "sim": 5,
     "runtime": 6,

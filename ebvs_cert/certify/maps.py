@@ -1,20 +1,23 @@
 """Stability maps over (omega, delta) and (omega, a): Floquet rate, certified region, delta_dagger.
 
 Computing (:func:`stability_map`) and plotting (:func:`plot_stability_map`) are
-separate; the CLI's ``stability-map`` does both and saves a PNG.
+separate; the CLI's ``stability-map`` does both and saves a PNG. The map's rows and SDP
+points run on any executor of :mod:`ebvs_cert.executor` and can be stored and resumed.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from ..executor import ExecutorSpec, ProgressCallback, as_progress, map_tasks
 from ..setup import Setup
 from .corollaries import corollary1, delta_dagger
 from .ltv import floquet
@@ -111,15 +114,40 @@ def _rate(setup: Setup, omega: float, delta: float) -> float:
     return floquet(orbit_system(s, delta=delta, fast=True)).rate
 
 
+def _map_task(task: tuple[Any, ...]) -> Any:
+    """One task of :func:`stability_map` (top-level, for worker processes).
+
+    ``("row", setup, W, delta, delta_a, a_eq)``: row j of the three grids, the (omega, delta)
+    panel at ``delta`` and the (omega, a) panel at ``delta_a = K a_j^2``;
+    ``("sdp", setup, omega, delta, degree)``: one SDP-certified point (nan: not certified).
+    """
+    if task[0] == "row":
+        _, setup, W, d, d_a, a_eq = task
+        p1, K = setup.plant.p1_fwd, setup.control.K
+        return ([_rate(setup, w, d) for w in W], [corollary1(p1, a_eq, w, K).certified for w in W],
+                [_rate(setup, w, d_a) for w in W])
+    _, setup, w, d, degree = task
+    s = dataclasses.replace(setup, orbit=dataclasses.replace(setup.orbit, omega=w))
+    sys = orbit_system(s, delta=d, fast=True)
+    fl = floquet(sys)
+    if not fl.stable:
+        return math.nan
+    c = PeriodicLyapunovProblem(sys, degree).solve(0.9 * fl.rate)
+    return c.rate if c.certified else math.nan
+
+
 def stability_map(
     setup: Setup, omega: tuple[float, float] = (1.0, 12.0), delta: tuple[float, float] = (0.005, 1.5),
     amplitude: tuple[float, float] = (0.02, 0.5), n: int = 30, sdp_n: int = 6, degree: int = 4,
-    progress: bool = False,
+    progress: bool | ProgressCallback | None = None, executor: ExecutorSpec = None,
+    store: str | os.PathLike[str] | None = None,
 ) -> StabilityMap:
     """Floquet rate alpha_star over the grids, Corollary 1's region and SDP-certified points.
 
     ``sdp_n`` x ``sdp_n`` points of the (omega, delta) grid also get a periodic
-    certificate at 0.9 alpha_star (markers in the plot); 0 skips them.
+    certificate at 0.9 alpha_star (markers in the plot); 0 skips them. The work is
+    ``n`` rows and ``sdp_n**2`` SDP points, run where ``executor`` says (see
+    :mod:`ebvs_cert.executor`); the map is the same wherever it runs.
 
     Parameters
     ----------
@@ -133,8 +161,14 @@ def stability_map(
         Points per axis of the SDP sub-grid (0: none).
     degree : int
         Degree of P(theta) for those points.
-    progress : bool
-        Show a progress bar.
+    progress : bool or callable, optional
+        ``progress(done, total)`` after each row or SDP point, or True for a progress bar.
+    executor : str, concurrent.futures.Executor, dask.distributed.Client or Runner, optional
+        Where the rows and points are computed: serial by default, ``"processes[:N]"``,
+        ``"dask-local[:N]"``, ``"dask:ADDRESS"``, or an executor or client.
+    store : str or pathlib.Path, optional
+        Directory of finished rows and points: a rerun (or an interrupted run resumed)
+        computes only the missing ones.
 
     Returns
     -------
@@ -145,41 +179,27 @@ def stability_map(
     ------
     ConfigError
         If the SDP of this degree is too large to solve here.
+    ExecutorError
+        If the executor cannot be used.
     """
     t0 = time.perf_counter()
     W = np.linspace(*omega, n)
     D = np.geomspace(*delta, n)
     A = np.linspace(*amplitude, n)
     p1 = setup.plant.p1_fwd
-    rate = np.empty((n, n))
-    cor = np.zeros((n, n), dtype=bool)
-    rate_a = np.empty((n, n))
-    it: Iterable[int] = range(n)
-    if progress:
-        from tqdm.auto import tqdm
-
-        it = tqdm(it, desc="stability map", leave=False)
     K = setup.control.K
-    for j in it:
-        for i, w in enumerate(W):
-            rate[j, i] = _rate(setup, w, D[j])
-            a_eq = math.sqrt(D[j] / K)
-            cor[j, i] = corollary1(p1, a_eq, w, K).certified
-            rate_a[j, i] = _rate(setup, w, K * A[j] ** 2)
-    pts = []
-    if sdp_n:
-        for w in np.linspace(*omega, sdp_n):
-            for d in np.geomspace(*delta, sdp_n):
-                s = dataclasses.replace(setup, orbit=dataclasses.replace(setup.orbit, omega=float(w)))
-                sys = orbit_system(s, delta=float(d), fast=True)
-                fl = floquet(sys)
-                val = math.nan
-                if fl.stable:
-                    c = PeriodicLyapunovProblem(sys, degree).solve(0.9 * fl.rate)
-                    val = c.rate if c.certified else math.nan
-                pts.append((w, d, val))
-    return StabilityMap(W, D, rate, cor, A, rate_a, np.array(pts).reshape(-1, 3), K, p1,
-                        time.perf_counter() - t0)
+    sdp = [(float(w), float(d)) for w in np.linspace(*omega, sdp_n) for d in np.geomspace(*delta, sdp_n)]
+    # the SDP points first: they are the longest tasks, started first they balance the workers
+    tasks: list[tuple[Any, ...]] = [("sdp", setup, w, d, degree) for w, d in sdp]
+    tasks += [("row", setup, W, D[j], K * A[j] ** 2, math.sqrt(D[j] / K)) for j in range(n)]
+    out = map_tasks(_map_task, tasks, executor=executor, progress=as_progress(progress, "stability map"),
+                    store=store)
+    vals, rows = out[:len(sdp)], out[len(sdp):]
+    rate = np.array([r[0] for r in rows], dtype=float).reshape(n, n)
+    cor = np.array([r[1] for r in rows], dtype=bool).reshape(n, n)
+    rate_a = np.array([r[2] for r in rows], dtype=float).reshape(n, n)
+    pts = np.array([(w, d, v) for (w, d), v in zip(sdp, vals)], dtype=float).reshape(-1, 3)
+    return StabilityMap(W, D, rate, cor, A, rate_a, pts, K, p1, time.perf_counter() - t0)
 
 
 def plot_stability_map(m: StabilityMap, path: str | None = None, setup: Setup | None = None) -> Any:

@@ -31,7 +31,6 @@ import math
 import os
 import time
 from collections.abc import Callable, Iterable, Mapping
-from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
@@ -39,6 +38,7 @@ import numpy as np
 import scipy.integrate
 
 from ..exceptions import CertificationError
+from ..executor import ExecutorSpec, ProgressCallback, as_progress, map_tasks
 from ..setup import Setup
 from .ltv import floquet
 from .lyapunov import DEFAULT_DEGREE, LyapunovCertificate, PeriodicLyapunovProblem
@@ -458,13 +458,13 @@ class SampledRegion:
 
 def sampled_region_of_attraction(
     setup: Setup, n_angles: int = 16, radii: Iterable[float] | None = None, periods: int = 60,
-    executor: Executor | None = None, progress: bool = True, tol: float = 1e-3,
+    executor: ExecutorSpec = "processes", progress: bool | ProgressCallback | None = True,
+    tol: float = 1e-3, store: str | os.PathLike[str] | None = None,
 ) -> SampledRegion:
     """Simulate the nonlinear closed loop from initial errors on a polar grid.
 
-    ``executor`` is any :class:`concurrent.futures.Executor` (a
-    ``dask.distributed.Client().get_executor()`` runs it on a cluster); by
-    default a local :class:`~concurrent.futures.ProcessPoolExecutor`.
+    One simulation per (direction, radius), run where ``executor`` says (see
+    :mod:`ebvs_cert.executor`): local processes on every core by default.
 
     Parameters
     ----------
@@ -476,37 +476,34 @@ def sampled_region_of_attraction(
         Radii to try, increasing (14 from 0.02 to 3 by default).
     periods : int
         Periods simulated per initial error.
-    executor : concurrent.futures.Executor, optional
-        Where the simulations run.
-    progress : bool
-        Show a progress bar.
+    executor : str, concurrent.futures.Executor, dask.distributed.Client or Runner, optional
+        Where the simulations run: ``"processes[:N]"`` (default), ``"serial"`` (or None),
+        ``"dask-local[:N]"``, ``"dask:ADDRESS"``, or an executor or client.
+    progress : bool or callable, optional
+        True: a progress bar; or ``progress(done, total)``; None / False: nothing.
     tol : float
         Final orbit error below which a run has converged.
+    store : str or pathlib.Path, optional
+        Directory of finished simulations: a rerun computes only the missing ones.
 
     Returns
     -------
     SampledRegion
         The converged grid and the star-shaped radius per direction.
+
+    Raises
+    ------
+    ExecutorError
+        If the executor cannot be used.
     """
     t0 = time.perf_counter()
     rad = np.asarray(list(radii) if radii is not None else np.geomspace(0.02, 3.0, 14), dtype=float)
     angles = np.arange(n_angles) * (2 * math.pi / n_angles)
     p = (setup.plant.p1_fwd, setup.orbit.a, setup.orbit.omega, setup.control.K)
     jobs = [(*p, (r * math.cos(th), r * math.sin(th)), periods, tol) for th in angles for r in rad]
-    own = executor is None
-    ex = executor or ProcessPoolExecutor(max_workers=max(1, (os.cpu_count() or 1)))
-    try:
-        it = ex.map(_converges, jobs, chunksize=8) if isinstance(ex, ProcessPoolExecutor) else ex.map(
-            _converges, jobs)
-        if progress:
-            from tqdm.auto import tqdm
-
-            it = tqdm(it, total=len(jobs), desc="region of attraction", leave=False)
-        results = np.fromiter(it, dtype=bool, count=len(jobs))
-    finally:
-        if own:
-            ex.shutdown()
-    conv = results.reshape(len(angles), len(rad))
+    results = map_tasks(_converges, jobs, executor=executor, store=store, chunksize=8,
+                        progress=as_progress(progress, "region of attraction"))
+    conv = np.array(results, dtype=bool).reshape(len(angles), len(rad))
     region = SampledRegion(angles, rad, conv, 0.0, 0.0)
     rmin = float(region.radius_by_direction().min())
     return SampledRegion(angles, rad, conv, rmin, time.perf_counter() - t0)

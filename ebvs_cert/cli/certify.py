@@ -7,6 +7,9 @@ did not; a degree whose SDP cannot fit the machine is refused before anything ru
 from __future__ import annotations
 
 import argparse
+import math
+import sys
+import time
 from typing import Any
 
 import numpy as np
@@ -17,11 +20,13 @@ from ..certify.orbit import certify_setup, orbit_system
 from ..certify.pipeline import certify_ltv, check_sdp_degree
 from ..certify.robust import box_certificate, certified_region_of_attraction, sampled_region_of_attraction
 from ..exceptions import CertificationError
-from .common import check_figure_path, not_certified, print_json, print_table, progress
+from ..executor import ProgressCallback, resolve_executor
+from .common import PROG, check_figure_path, not_certified, print_json, print_table, progress
 from .loops import certify_loop, cmd_certify_loop, loop_report
 from .setup_args import load_cli_setup
 
-__all__ = ["cmd_certify", "cmd_certify_ltv", "cmd_stability_map", "cmd_robust", "print_certificate_table"]
+__all__ = ["cmd_certify", "cmd_certify_ltv", "cmd_stability_map", "cmd_robust", "print_certificate_table",
+           "progress_line"]
 
 
 def cmd_certify(args: argparse.Namespace) -> int:
@@ -177,18 +182,22 @@ def cmd_stability_map(args: argparse.Namespace) -> int:
     Parameters
     ----------
     args : argparse.Namespace
-        ``out``, ``config``, ``omega``, ``delta``, ``amplitude``, ``n``, ``sdp_n`` and ``json``.
+        ``out``, ``config``, ``omega``, ``delta``, ``amplitude``, ``n``, ``sdp_n``, ``executor``,
+        ``store`` and ``json``.
 
     Returns
     -------
     int
         0.
     """
+    executor = resolve_executor(getattr(args, "executor", None))  # a bad spec: exit 2 before any work
     setup = load_cli_setup(args)
     path = check_figure_path(args.out, "--out")
-    m = stability_map(setup, omega=tuple(args.omega), delta=tuple(args.delta),
-                      amplitude=tuple(args.amplitude), n=args.n, sdp_n=args.sdp_n,
-                      progress=not args.json)
+    with executor:  # started at the first task, stopped here
+        m = stability_map(setup, omega=tuple(args.omega), delta=tuple(args.delta),
+                          amplitude=tuple(args.amplitude), n=args.n, sdp_n=args.sdp_n,
+                          progress=progress_line(f"stability map ({executor.name})", enabled=not args.json),
+                          executor=executor, store=getattr(args, "store", None))
     plot_stability_map(m, str(path), setup)
     summary = {"out": str(path.resolve()), "grid": args.n, "seconds": m.seconds,
                "floquet_rate_range": [float(m.rate.min()), float(m.rate.max())],
@@ -209,13 +218,14 @@ def cmd_robust(args: argparse.Namespace) -> int:
     Parameters
     ----------
     args : argparse.Namespace
-        ``config``, ``p1``, ``K``, ``degree``, ``roa``, ``samples`` and ``json``.
+        ``config``, ``p1``, ``K``, ``degree``, ``roa``, ``samples``, ``executor``, ``store`` and ``json``.
 
     Returns
     -------
     int
         0 certified, 1 the box (or the region of attraction) not certified.
     """
+    executor = resolve_executor(getattr(args, "executor", None) or "processes")  # a bad spec: exit 2 now
     setup = load_cli_setup(args)
     check_sdp_degree(orbit_system(setup, fast=True), args.degree)
     with progress(f"robust: common P(t) of degree {args.degree} over the box", enabled=not args.json):
@@ -231,7 +241,11 @@ def cmd_robust(args: argparse.Namespace) -> int:
             out["roa_certified"] = {"certified": False, "status": str(exc)}
             reasons.append(f"region of attraction: {exc}")
         if args.samples:
-            sr = sampled_region_of_attraction(setup, n_angles=args.samples, progress=not args.json)
+            with executor:
+                sr = sampled_region_of_attraction(
+                    setup, n_angles=args.samples, executor=executor, store=getattr(args, "store", None),
+                    progress=progress_line(f"robust: sampled region of attraction ({executor.name})",
+                                           enabled=not args.json))
             out["roa_sampled"] = sr.to_dict()
     if args.json:
         print_json(out)
@@ -239,3 +253,47 @@ def cmd_robust(args: argparse.Namespace) -> int:
         for k, v in out.items():
             print_table(k, {kk: vv for kk, vv in v.items() if kk not in ("angles", "radius_per_direction")})
     return not_certified("; ".join(reasons)) if reasons else 0
+
+
+def progress_line(label: str, enabled: bool = True, every: float = 0.2,
+                  every_log: float = 5.0) -> ProgressCallback | None:
+    """``progress(done, total)`` of a sweep as one line on stderr that updates in place.
+
+    On a terminal the line is rewritten at most every ``every`` seconds; in a log or a pipe
+    a new line is written at most every ``every_log`` seconds. The last update ends the line.
+
+    Parameters
+    ----------
+    label : str
+        What runs, after the program's name, e.g. ``"stability map (processes:2)"``.
+    enabled : bool
+        False gives None: nothing printed (``--json`` runs).
+    every : float
+        Seconds between two updates on a terminal.
+    every_log : float
+        Seconds between two lines elsewhere.
+
+    Returns
+    -------
+    callable or None
+        The callback for :func:`ebvs_cert.executor.map_tasks` and the sweeps.
+    """
+    if not enabled:
+        return None
+    t0 = time.perf_counter()
+    last = [-math.inf]
+
+    def show(done: int, total: int) -> None:
+        now = time.perf_counter()
+        out = sys.stderr
+        tty = out.isatty()
+        end = done >= total
+        if not end and now - last[0] < (every if tty else every_log):
+            return
+        last[0] = now
+        pct = 100.0 * done / total if total else 100.0
+        text = f"{PROG}: {label}: {done}/{total} ({pct:.0f} %), {now - t0:.1f} s"
+        out.write(("\r" + text + "\x1b[K" + ("\n" if end else "")) if tty else text + "\n")
+        out.flush()
+
+    return show

@@ -96,9 +96,12 @@ def test_stability_map_cli(tmp_path, capsys):
     assert rc == 0 and out.exists() and d["grid"] == 5
 
 
-def test_robust_cli(capsys):
-    rc, d = run_json(capsys, "robust", "--roa", "--json")
+def test_robust_cli(capsys, tmp_path):
+    store = tmp_path / "store"
+    rc, d = run_json(capsys, "robust", "--roa", "--samples", "1", "--store", str(store), "--json")
     assert rc == 0 and d["box"]["certified"] and d["roa_certified"]["ball_radius"] > 0
+    # one direction, 14 radii: each simulation kept in the store (default executor: local processes)
+    assert len(d["roa_sampled"]["angles"]) == 1 and len(list(store.glob("*.pkl"))) == 14
 
 
 def test_certify_ltv_unstable_exit_1_with_reason(capsys):
@@ -228,3 +231,72 @@ def test_certify_all_models_side_by_side(capsys):
 def test_theorem1_error_bound_belongs_to_the_sampled_model(capsys):
     assert main(["certify", "--model", "plant", "--error-bound", "theorem1"]) == 2
     assert "sampled model" in one_line_error(capsys)
+
+
+# ------------------------------------------------------------------ --executor and --store
+MAP_ARGS = ("--n", "3", "--sdp-n", "1", "--json")
+
+
+def _map_json(capsys, tmp_path, *extra):
+    rc, d = run_json(capsys, "stability-map", "--out", str(tmp_path / "m.png"), *MAP_ARGS, *extra)
+    assert rc == 0
+    m = d["map"]
+    m.pop("seconds")
+    return m
+
+
+@pytest.fixture(scope="module")
+def serial_map_json(tmp_path_factory):
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(["stability-map", "--out", str(tmp_path_factory.mktemp("s") / "m.png"), *MAP_ARGS,
+                     "--executor", "serial"]) == 0
+    m = json.loads(buf.getvalue())["map"]
+    m.pop("seconds")
+    return m
+
+
+def test_stability_map_processes_same_json_as_serial(tmp_path, capsys, serial_map_json):
+    assert _map_json(capsys, tmp_path, "--executor", "processes:2") == serial_map_json
+
+
+def test_stability_map_dask_address_same_json_as_serial(tmp_path, capsys, serial_map_json):
+    """--executor dask:ADDRESS against a running scheduler (a LocalCluster in this process)."""
+    distributed = pytest.importorskip("distributed")
+    import logging
+
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None,
+                                  silence_logs=logging.ERROR) as cluster:
+        assert _map_json(capsys, tmp_path, "--executor", f"dask:{cluster.scheduler_address}") == serial_map_json
+
+
+@pytest.mark.slow
+def test_stability_map_dask_local_same_json_as_serial(tmp_path, capsys, serial_map_json):
+    """The acceptance line: --executor dask-local:2 (2 worker processes, each importing the package)."""
+    pytest.importorskip("distributed")
+    assert _map_json(capsys, tmp_path, "--executor", "dask-local:2") == serial_map_json
+
+
+def test_stability_map_store_resumes(tmp_path, capsys, serial_map_json):
+    store = tmp_path / "store"
+    assert _map_json(capsys, tmp_path, "--store", str(store)) == serial_map_json
+    files = sorted(store.glob("*.pkl"))
+    assert len(files) == 3 + 1  # 3 rows and 1 SDP point
+    files[0].unlink()  # as if interrupted before that task finished
+    assert main(["stability-map", "--out", str(tmp_path / "m.png"), "--n", "3", "--sdp-n", "1",
+                 "--store", str(store)]) == 0
+    err = capsys.readouterr().err
+    # the progress line starts at 3 of 4 (from the store) and the missing task is back
+    assert "stability map (serial): 3/4" in err and "4/4 (100 %)" in err and "0/4" not in err
+    assert len(list(store.glob("*.pkl"))) == 4
+
+
+@pytest.mark.parametrize("command", ["stability-map", "robust"])
+@pytest.mark.parametrize("spec", ["threads:2", "processes:0", "dask:"])
+def test_bad_executor_exit_2(capsys, command, spec):
+    assert main([command, "--executor", spec]) == 2
+    assert "executor" in one_line_error(capsys)
+
