@@ -27,6 +27,7 @@ from .exceptions import (
     ConfigError,
     EbvsError,
     EventFormatError,
+    ExecutorError,
     KernelError,
     PeriodicSystemError,
     ProfileError,
@@ -48,6 +49,7 @@ _LAZY = {
     "Orbit": "setup",
     "Pattern": "setup",
     "Plant": "setup",
+    "Limits": "setup",
     "derive_estimator": "model",
     "estimator_bounds": "model",
     "MotionEnvelope": "model",
@@ -73,11 +75,15 @@ _LAZY = {
     "open_actuator": "runtime",
     "sim_in_the_loop": "runtime",
     "plot_run_log": "runtime",
+    "design": "design",
+    "DesignSpace": "design",
+    "DesignResult": "design",
+    "map_tasks": "executor",
 }
 
 __all__ = [
     "__version__", "EbvsError", "ConfigError", "ProfileError", "KernelError",
-    "CertificationError", "PeriodicSystemError", "EventFormatError", "ActuatorError", "CodegenError",
+    "CertificationError", "PeriodicSystemError", "ExecutorError", "EventFormatError", "ActuatorError", "CodegenError",
     "SimulationError", *_LAZY,
 ]
 
@@ -88,7 +94,9 @@ if TYPE_CHECKING:  # pragma: no cover
     from .certify import PeriodicSystem, SetupCertificate, certify_setup, floquet, stability_map  # noqa: F401
     from .certify.pipeline import LtvCertificate, certify_ltv  # noqa: F401
     from .codegen import generate  # noqa: F401
+    from .design import DesignResult, DesignSpace, design  # noqa: F401
     from .events import KernelBox, count_file, open_events  # noqa: F401
+    from .executor import map_tasks  # noqa: F401
     from .model import MotionEnvelope, derive_estimator, estimator_bounds  # noqa: F401
     from .runtime import (  # noqa: F401
         RunSummary,
@@ -104,6 +112,7 @@ if TYPE_CHECKING:  # pragma: no cover
         Control,
         IssEnvelope,
         Kernel,
+        Limits,
         Orbit,
         Pattern,
         Plant,

@@ -350,17 +350,23 @@ def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int
     grid = [dt * i / phases for i in range(phases)]
     results: dict[float, tuple[SampledOrbit, DiscreteCertificate, Any]] = {}
     z0 = None
-    for ph in grid:  # continuation: each phase starts from the previous phase's orbit
-        results[ph] = _sampled_case(loop, ph, False, z0)
-        z0 = results[ph][0].z[0].copy()  # the next phase's first instant is less than dt later
-        if progress:
-            progress(f"phase {ph * 1e3:.3f} ms: rate {results[ph][0].rate:.5f}/s")
-    if refine and phases > 1:
-        worst = min(grid, key=lambda p: results[p][0].rate)
-        lo, hi = worst - dt / phases, worst + dt / phases
-        ph = _golden_min(lambda p: loop.analyse(p % dt).rate, lo, hi, REFINE_STEPS) % dt
-        if ph not in results:
-            results[ph] = _sampled_case(loop, ph, False)
+    try:
+        for ph in grid:  # continuation: each phase starts from the previous phase's orbit
+            results[ph] = _sampled_case(loop, ph, False, z0)
+            z0 = results[ph][0].z[0].copy()  # the next phase's first instant is less than dt later
+            if progress:
+                progress(f"phase {ph * 1e3:.3f} ms: rate {results[ph][0].rate:.5f}/s")
+        if refine and phases > 1:
+            worst = min(grid, key=lambda p: results[p][0].rate)
+            lo, hi = worst - dt / phases, worst + dt / phases
+            ph = _golden_min(lambda p: loop.analyse(p % dt).rate, lo, hi, REFINE_STEPS) % dt
+            if ph not in results:
+                results[ph] = _sampled_case(loop, ph, False)
+    except CertificationError as exc:  # a phase without a periodic orbit the model covers
+        done = ", ".join(f"{p * 1e3:.3f}" for p in sorted(results)) or "none"
+        return LoopCertificate("sampled", math.nan, False, None, None, f"not certified: {exc}",
+                               f"nothing: a phase of the window grid has no orbit the model covers (phases done [ms]: "
+                               f"{done})", (), None, (), {"total": time.perf_counter() - t0})
     worst_phase = min(results, key=lambda p: results[p][0].rate)
     sec = {"phases": time.perf_counter() - t0}
     iss_out = None

@@ -25,6 +25,7 @@ from collections.abc import Sequence
 from typing import Any, NoReturn
 
 from ..exceptions import ConfigError, EbvsError
+from .design_args import LIMIT_FLAGS, LIMIT_HELP
 
 __all__ = ["main", "build_parser", "EXIT_OK", "EXIT_NOT_CERTIFIED", "EXIT_USAGE", "EXIT_INTERNAL"]
 
@@ -154,7 +155,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("paper-check", help="reproduce every numbered claim of the paper")
     s.add_argument("--simulation", action="store_true",
-                   help="also the simulated experiments (Table 1 study, Fig. 5A, Fig. 5B; about 20 s)")
+                   help="also the simulated experiments (Table 1 study, Fig. 5A, Fig. 5B; about 40 s)")
+    s.add_argument("--seeds", type=_int_at_least(1), default=None, metavar="N",
+                   help="camera seeds per Table 1 trial (with --simulation; default 2)")
+    s.add_argument("--repeats", type=_int_at_least(1), default=None, metavar="N",
+                   help="random motions per Table 1 trial and seed (with --simulation; default 2)")
+    s.add_argument("--table1-seconds", type=_float(positive=True), default=None, metavar="S",
+                   help="length of each Table 1 run [s] (with --simulation; default 10)")
     s.add_argument("--out", default=None, metavar="DIR", help="directory for the figures of --simulation "
                                                                "(created if missing)")
     s.add_argument("--json", action="store_true", help=_JSON_HELP)
@@ -222,6 +229,13 @@ def build_parser() -> argparse.ArgumentParser:
                    action=_range_action(), help="orbit amplitude range a [m] of the second panel")
     s.add_argument("--n", type=_int_at_least(2), default=30, help="grid points per axis (>= 2)")
     s.add_argument("--sdp-n", type=nonneg, default=6, help="SDP-certified markers per axis (0: none)")
+    s.add_argument("--executor", default="serial", metavar="SPEC",
+                   help="where the map's rows and SDP points run: serial (default), processes[:N], "
+                        "dask-local[:N] (a local dask cluster of N worker processes; needs the dask extra) "
+                        "or dask:ADDRESS (a running dask scheduler); the map is the same in every mode")
+    s.add_argument("--store", default=None, metavar="DIR",
+                   help="keep each finished row and point in DIR (created if missing): a rerun, or an "
+                        "interrupted run started again, computes only what is missing")
     s.add_argument("--json", action="store_true", help=_JSON_HELP)
     _handler(s, "certify", "cmd_stability_map")
 
@@ -234,9 +248,39 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--degree", type=degree, default=4, help="degree N of the common P(t)")
     s.add_argument("--roa", action="store_true", help="also the region of attraction")
     s.add_argument("--samples", type=nonneg, default=0, metavar="N_ANGLES",
-                   help="sampled region of attraction on N directions (local processes)")
+                   help="sampled region of attraction on N directions (with --roa; see --executor)")
+    s.add_argument("--executor", default="processes", metavar="SPEC",
+                   help="where the simulations of --samples run: processes[:N] (default: one per core), "
+                        "serial, dask-local[:N] or dask:ADDRESS (dask needs the dask extra)")
+    s.add_argument("--store", default=None, metavar="DIR",
+                   help="keep each finished simulation of --samples in DIR: a rerun computes only what is "
+                        "missing")
     s.add_argument("--json", action="store_true", help=_JSON_HELP)
     _handler(s, "certify", "cmd_robust")
+
+    s = sub.add_parser("design", help="design a, omega, K, dt, median and switch under the [limits] of the setup, "
+                       "every candidate certified (sampled model)")
+    _common(s)
+    s.add_argument("--objective", choices=("radius", "rate"), default="radius",
+                   help="radius (default): smallest certified ISS radius / a with rate >= alpha_min; "
+                        "rate: largest certified rate within the limits")
+    for field, flag in LIMIT_FLAGS.items():
+        s.add_argument(flag, dest=field, type=_float(), default=None, metavar="X",
+                       help=f"{LIMIT_HELP[field]} (overrides [limits] {field})")
+    s.add_argument("--out", default="design_out", metavar="DIR",
+                   help="folder for design.toml, report.json and design.png (default: ./design_out)")
+    s.add_argument("--codegen", action="store_true", help="also generate the design's C controller in DIR/controller")
+    s.add_argument("--executor", default="serial", metavar="SPEC",
+                   help="where candidates are certified: serial (default), processes[:N], dask-local[:N] or "
+                        "dask:ADDRESS")
+    s.add_argument("--store", default=None, metavar="DIR", help="keep finished candidates in DIR; a rerun resumes")
+    s.add_argument("--quick", action="store_true",
+                   help="a small search: 2 points per axis, 1 refinement round, no window/median/switch stage")
+    s.add_argument("--no-validate", action="store_true", help="skip the validation runs with events in the loop")
+    s.add_argument("--seeds", type=nonneg, default=3, metavar="N",
+                   help="camera seeds of the validation runs (default 3, 30 s each)")
+    s.add_argument("--json", action="store_true", help=_JSON_HELP)
+    _handler(s, "design", "cmd_design")
 
     s = sub.add_parser("codegen", help="generate the controller as C code (CasADi)")
     _common(s, switch=True)

@@ -25,10 +25,11 @@ import numpy as np
 import sympy as sp
 
 from ..exceptions import ConfigError, KernelError
+from .limits import Limits
 from .patterns import Pattern
 from .validation import check_finite, check_positive
 
-__all__ = ["Camera", "Kernel", "Plant", "Orbit", "Control", "IssEnvelope", "Setup", "SWITCHES"]
+__all__ = ["Camera", "Kernel", "Plant", "Orbit", "Control", "IssEnvelope", "Limits", "Setup", "SWITCHES"]
 
 @dataclass(frozen=True)
 class Camera:
@@ -401,6 +402,8 @@ class Setup:
     """Gain, window and switching of law (8)."""
     iss: IssEnvelope = field(default_factory=IssEnvelope)
     """The estimation-error envelope of Corollary 2."""
+    limits: Limits = field(default_factory=Limits)
+    """What a gain design must respect (read by :mod:`ebvs_cert.design` only)."""
 
     def __post_init__(self) -> None:
         self.kernel_q.pixel_box(self.camera)
@@ -418,7 +421,7 @@ class Setup:
         ----------
         **sections : mapping or dataclass
             For each section (``camera``, ``kernel_q``, ``kernel_l``, ``pattern_q``,
-            ``pattern_l``, ``plant``, ``orbit``, ``control``, ``iss``) either a mapping of
+            ``pattern_l``, ``plant``, ``orbit``, ``control``, ``iss``, ``limits``) either a mapping of
             the fields to change or a whole new section object.
 
         Returns

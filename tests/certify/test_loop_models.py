@@ -200,3 +200,14 @@ def test_running_phase_is_the_grid_phase_zero(paper, dt, on_switch):
     assert run["window_on_switch"] is on_switch
     assert run["certified_rate"] is not None and run["certified_rate"] <= run["rate"]
     assert c.to_dict()["running_phase"] == run
+
+
+def test_a_phase_without_an_orbit_is_not_certified_not_an_error(paper):
+    """A slow orbit sticks at its reversals for longer than a 2 ms window: at some phase of the
+    grid a window starts at zero velocity, which the model does not cover. The certificate says
+    so (certified False, the reason in the status), it does not raise."""
+    s = paper.replace(orbit={"a": 0.21, "omega": 2.9637666543299934}, control={"K": 1.4142, "dt": 0.002})
+    c = certify_sampled_loop(s, phases=8, iss=False)
+    assert not c.certified and c.certified_rate is None
+    assert c.status.startswith("not certified") and "zero velocity" in c.status
+    assert c.covers.startswith("nothing")
