@@ -48,3 +48,15 @@ def recording(paper):
     from ebvs_cert.sim.closed_loop import SimConfig, simulate
 
     return simulate(paper, SimConfig(duration=RECORDING_SECONDS, store_events=True))
+
+
+#: Test files that compile the event kernels (numba): run on one xdist worker (``--dist loadgroup``),
+#: so that on a fresh machine the kernels are compiled once, not once per worker at the same time.
+EVENT_KERNEL_TESTS = ("tests/events/", "tests/cli/test_events.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        path = Path(str(item.fspath)).resolve().relative_to(ROOT).as_posix()
+        if path.startswith(EVENT_KERNEL_TESTS):
+            item.add_marker(pytest.mark.xdist_group("event-kernels"))
