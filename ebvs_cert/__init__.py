@@ -3,7 +3,10 @@
 The flat namespace holds what a user needs (as python-control's does); the
 subpackages hold one concept a module, imports flowing one way::
 
-    setup -> model -> certify, events -> codegen -> sim -> runtime -> paper -> cli
+    setup -> model -> certify, events -> codegen -> sim -> runtime, design -> paper -> cli
+
+``ebvs_cert.design.design(setup)`` designs gains under ``setup.limits`` (the subpackage and the
+function share the name, so the facade exports only its result types).
 
 Every name but the errors loads on first use (sympy, cvxpy, numba and casadi are heavy),
 so ``import ebvs_cert`` and ``ebvs-cert --version`` stay quick.
@@ -75,7 +78,6 @@ _LAZY = {
     "open_actuator": "runtime",
     "sim_in_the_loop": "runtime",
     "plot_run_log": "runtime",
-    "design": "design",
     "DesignSpace": "design",
     "DesignResult": "design",
     "map_tasks": "executor",
@@ -94,7 +96,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .certify import PeriodicSystem, SetupCertificate, certify_setup, floquet, stability_map  # noqa: F401
     from .certify.pipeline import LtvCertificate, certify_ltv  # noqa: F401
     from .codegen import generate  # noqa: F401
-    from .design import DesignResult, DesignSpace, design  # noqa: F401
+    from .design import DesignResult, DesignSpace  # noqa: F401
     from .events import KernelBox, count_file, open_events  # noqa: F401
     from .executor import map_tasks  # noqa: F401
     from .model import MotionEnvelope, derive_estimator, estimator_bounds  # noqa: F401
