@@ -214,8 +214,8 @@ def discrete_certificate(As: Sequence[np.ndarray], dt: float, alpha: float, Q: n
         P[k] = 0.5 * (nxt + nxt.T)
     if not np.all(np.isfinite(P)):
         return fail("the sequence overflowed")
-    lo = min(float(np.linalg.eigvalsh(p)[0]) for p in P)
-    hi = max(float(np.linalg.eigvalsh(p)[-1]) for p in P)
+    lam = np.linalg.eigvalsh(P)  # (N, n), ascending per step: one stacked call
+    lo, hi = float(lam[:, 0].min()), float(lam[:, -1].max())
     if not lo > 0:
         return fail("the constructed sequence is not positive definite (ill-conditioned monodromy)")
     P /= lo
