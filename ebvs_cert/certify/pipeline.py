@@ -25,6 +25,7 @@ from typing import Any
 
 from ..exceptions import CertificationError, ConfigError
 from .iss import IssResult, iss_radius
+from .lifted import LiftedCertificate, certify_lifted
 from .ltv import FloquetResult, PeriodicSystem, floquet, kappa_star
 from .lyapunov import (
     DEFAULT_DEGREE,
@@ -39,7 +40,10 @@ from .lyapunov_ode import OdeCertificate, certify_lyapunov_ode
 __all__ = ["LtvCertificate", "certify_ltv", "check_sdp_degree", "ROUTES"]
 
 #: The certificate routes of :func:`certify_ltv`.
-ROUTES = ("ode", "sdp", "both")
+ROUTES = ("ode", "sdp", "lifted", "both")
+#: Below this fraction of the exact rate (or when it fails) the ODE route is followed by the
+#: lifted route, which holds where P(t) spans too many orders of magnitude for one smooth P(t).
+TIGHT_FRACTION = 0.95
 
 def check_sdp_degree(sys: PeriodicSystem, degree: int) -> None:
     """Refuse a degree whose SDP would not fit in memory and time, before building it.
@@ -93,7 +97,10 @@ class LtvCertificate:
     ode : OdeCertificate or None
         The Lyapunov-ODE route's certificate (tight by construction), when it ran.
     route : str
-        The routes run: ``sdp``, ``ode`` or ``both``.
+        The routes asked for: ``sdp``, ``ode``, ``lifted`` or ``both``.
+    lifted : LiftedCertificate or None
+        The lifted route's certificate (validated transition matrices and a periodic Lyapunov
+        sequence), when it ran: asked for, or after an ODE route below ``TIGHT_FRACTION``.
     """
 
     system: PeriodicSystem
@@ -107,6 +114,7 @@ class LtvCertificate:
     status: str
     ode: OdeCertificate | None = None
     route: str = "sdp"
+    lifted: LiftedCertificate | None = None
 
     @property
     def sdp_certified(self) -> bool:
@@ -117,35 +125,37 @@ class LtvCertificate:
 
     @property
     def certified(self) -> bool:
-        """Whether a verified P(t) (either route) certifies exponential stability."""
-        return self.sdp_certified or (self.ode is not None and self.ode.certified)
+        """Whether a verified certificate (any route) proves exponential stability."""
+        return self.proved_by is not None
+
+    def _rates(self) -> dict[str, tuple[float, float | None]]:
+        """Route -> (proved rate, kappa) of the routes that proved one."""
+        out: dict[str, tuple[float, float | None]] = {}
+        if self.sdp_certified and self.certificate is not None:
+            out["sdp"] = (self.certificate.rate, self.certificate.kappa)
+        if self.ode is not None and self.ode.certified:
+            out["ode"] = (self.ode.alpha, self.ode.kappa)
+        if self.lifted is not None and self.lifted.certified:
+            out["lifted"] = (self.lifted.alpha, self.lifted.kappa)
+        return out
 
     @property
     def proved_by(self) -> str | None:
-        """The route of ``certified_rate``: ``ode`` or ``sdp`` (None if not certified)."""
-        sdp = self.certificate.rate if self.sdp_certified and self.certificate is not None else -math.inf
-        ode = self.ode.alpha if self.ode is not None and self.ode.certified else -math.inf
-        if max(sdp, ode) == -math.inf:
-            return None
-        return "ode" if ode > sdp else "sdp"
+        """The route of ``certified_rate``: ``ode``, ``lifted`` or ``sdp`` (None if not certified)."""
+        rates = self._rates()
+        return max(rates, key=lambda r: rates[r][0]) if rates else None
 
     @property
     def certified_rate(self) -> float | None:
         """The largest proved rate alpha over the routes (None if not certified)."""
         route = self.proved_by
-        if route == "ode" and self.ode is not None:
-            return self.ode.alpha
-        if route == "sdp" and self.certificate is not None:
-            return self.certificate.rate
-        return None
+        return self._rates()[route][0] if route else None
 
     @property
     def kappa(self) -> float | None:
         """kappa of the certificate, ||x(t)|| <= kappa e^{-alpha (t - s)} ||x(s)|| (None if not certified)."""
         route = self.proved_by
-        if route == "ode" and self.ode is not None:
-            return self.ode.kappa
-        return self.certificate.kappa if route == "sdp" and self.certificate is not None else None
+        return self._rates()[route][1] if route else None
 
     @property
     def kappa_alpha(self) -> float | None:
@@ -176,6 +186,8 @@ class LtvCertificate:
             ode = self.ode.to_dict()
             out["ode"] = {k: ode[k] for k in ("certified", "alpha", "solve_rate", "kappa", "pieces", "subintervals",
                                                "status", "seconds")}
+        if self.lifted is not None:
+            out["lifted"] = self.lifted.to_dict()
         out["solve_seconds"] = self.solve_seconds
         if self.kappa_star is not None:
             out["kappa_star"] = self.kappa_star
@@ -209,8 +221,12 @@ def certify_ltv(system: Any, period: Any = None, B: Any = None, degree: int = DE
         Also compute the ISS radii per unit disturbance along B.
     route : str
         ``ode``: the periodic solution of the Lyapunov ODE, proved for every t
-        (:func:`~ebvs_cert.certify.lyapunov_ode.certify_lyapunov_ode`, tight by construction);
-        ``sdp``: the trigonometric P(t) of degree ``degree`` by SDP; ``both`` (default).
+        (:func:`~ebvs_cert.certify.lyapunov_ode.certify_lyapunov_ode`, tight by construction),
+        followed by the lifted route when it proves less than ``TIGHT_FRACTION`` of the exact
+        rate; ``lifted``: validated transition matrices and a periodic Lyapunov sequence
+        (:func:`~ebvs_cert.certify.lifted.certify_lifted`) alone; ``sdp``: the trigonometric
+        P(t) of degree ``degree`` by SDP; ``both`` (default): ``ode`` (and ``lifted`` when
+        needed) and ``sdp``.
 
     Returns
     -------
@@ -237,14 +253,18 @@ def certify_ltv(system: Any, period: Any = None, B: Any = None, degree: int = DE
         raise CertificationError(f"alpha must be finite, got {alpha}")
     if route not in ROUTES:
         raise CertificationError(f"route must be one of {ROUTES}, got {route!r}")
-    if sys_.trig is not None and route != "ode":
+    if sys_.trig is not None and route in ("sdp", "both"):
         check_sdp_degree(sys_, degree)
     fl = floquet(sys_)
-    ode = certify_lyapunov_ode(sys_, alpha=alpha, floquet_result=fl) if route != "sdp" else None
+    ode = certify_lyapunov_ode(sys_, alpha=alpha, floquet_result=fl) if route in ("ode", "both") else None
+    lifted = None
+    if route == "lifted" or (ode is not None and sys_.trig is not None and fl.stable
+                             and not (ode.certified and ode.alpha >= TIGHT_FRACTION * fl.rate)):
+        lifted = certify_lifted(sys_, alpha=alpha, floquet_result=fl)
     t0 = time.perf_counter()
     cert: LyapunovCertificate | None = None
     rs: RateSearch | None = None
-    if route == "ode":
+    if route in ("ode", "lifted"):
         status = ""
     elif sys_.trig is None:
         status = (f"{fl.status}; A(t) is not a trigonometric polynomial in t, so only Floquet "
@@ -256,20 +276,20 @@ def certify_ltv(system: Any, period: Any = None, B: Any = None, degree: int = DE
         rs = max_certified_rate(sys_, degree=degree, fl=fl)
         cert, status = rs.best, rs.status
     solve_seconds = time.perf_counter() - t0
-    if ode is not None:
-        parts = f"ode route: {ode.status}" + (f"; sdp route: {status}" if status else "")
-        sdp_rate = cert.rate if cert is not None and cert.certified and (rs is None or rs.certified) else -math.inf
-        best = max(sdp_rate, ode.alpha if ode.certified else -math.inf)
-        if best > -math.inf:
-            by = "ode" if ode.certified and ode.alpha >= sdp_rate else "sdp"
-            status = f"certified: rate {best:.6g}/s by the {by} route; {parts}"
-        else:
-            status = f"not certified: {parts}"
+    res = LtvCertificate(system=sys_, floquet=fl, certificate=cert, rate_search=rs, alpha=alpha, kappa_star=None,
+                         iss=None, solve_seconds=time.perf_counter() - t0, status=status, ode=ode, route=route,
+                         lifted=lifted)
+    if ode is not None or lifted is not None:
+        parts = "; ".join(f"{name} route: {text}" for name, text in
+                          (("ode", ode.status if ode is not None else ""),
+                           ("lifted", lifted.status if lifted is not None else ""), ("sdp", status)) if text)
+        best, by = res.certified_rate, res.proved_by
+        status = f"certified: rate {best:.6g}/s by the {by} route; {parts}" if by else f"not certified: {parts}"
     k_alpha = alpha if alpha is not None else (rs.rate if rs is not None else None)
-    if k_alpha is None and ode is not None and ode.certified:
-        k_alpha = ode.alpha
+    if k_alpha is None and res.certified:
+        k_alpha = res.certified_rate
     ks = kappa_star(sys_, k_alpha) if (k_alpha is not None and fl.stable and sys_.trig is not None) else None
     res_iss = iss_radius(sys_, 1.0, degree=degree) if (iss and fl.stable and sys_.trig is not None) else None
     return LtvCertificate(system=sys_, floquet=fl, certificate=cert, rate_search=rs, alpha=alpha,
                           kappa_star=ks, iss=res_iss, solve_seconds=solve_seconds, status=status, ode=ode,
-                          route=route)
+                          route=route, lifted=lifted)

@@ -88,11 +88,11 @@ def battery():
     return out
 
 
-#: Random systems the Lyapunov-ODE route does not certify at 0.95 yet (not in the battery the
-#: tests require): their P(t) spans 8 orders of magnitude within one period (|P| from 40 to
-#: 2.4e9 at 0.9 of the rate), so with Q = I the proof's remainder needs more sub-intervals than
-#: its budget; measured: 3x3 seed 3 not certified (53 s), 4x4 seed 5 0.60 of the rate (76 s).
-#: A per-piece change of coordinates re-solved in those coordinates is the next step.
+#: Random systems the Lyapunov-ODE route does not certify at 0.95 (not in its battery): their
+#: P(t) spans 8 orders of magnitude within one period (|P| from 40 to 2.4e9 at 0.9 of the rate),
+#: so with Q = I the proof's remainder needs more sub-intervals than its budget; measured: 3x3
+#: seed 3 not certified (53 s), 4x4 seed 5 0.60 of the rate (76 s). The lifted route
+#: (ebvs_cert.certify.lifted) certifies both at >= 0.95 in under a second (tests/certify/test_lifted.py).
 HARD = {"random 3x3 seed 3": (3, 3), "random 4x4 seed 5": (4, 5)}
 
 

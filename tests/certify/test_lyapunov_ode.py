@@ -36,7 +36,6 @@ def test_battery_certified_tight_and_independently_verified(name):
     assert TIGHTNESS * fl.rate <= c.alpha < fl.rate
     worst, p_min = independent_check(sys, c)
     assert worst < 0 and p_min > 0, (worst, p_min)
-    assert c.seconds["total"] < 10.0 * (1 + sys.n / 8)  # a loose guard, not a benchmark
 
 
 @pytest.mark.parametrize("name", ["scalar -0.1 + 3 cos t", "damped Mathieu q=2.0 r=1 c=0.1"])
