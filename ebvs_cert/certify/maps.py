@@ -202,8 +202,31 @@ def stability_map(
     return StabilityMap(W, D, rate, cor, A, rate_a, pts, K, p1, time.perf_counter() - t0)
 
 
+def _corollary1_over_amplitude(m: StabilityMap) -> np.ndarray:
+    """Where Corollary 1 certifies on the (a, omega) grid of ``m`` (bool, shape of ``m.rate_a``).
+
+    Beyond delta_dagger the corollary does not apply (its first condition, checked here
+    without the integral); below it :func:`corollary1` decides (mu > 0).
+    """
+    out = np.zeros((len(m.amplitude), len(m.omega)), dtype=bool)
+    for i, w in enumerate(m.omega):
+        d_dag = delta_dagger(m.p1, float(w))
+        for j, a in enumerate(m.amplitude):
+            if 0 < m.K * a**2 <= d_dag:
+                out[j, i] = corollary1(m.p1, float(a), float(w), m.K).certified
+    return out
+
+
+def _points(k: int) -> str:
+    return f"{k} point" + ("" if k == 1 else "s")
+
+
 def plot_stability_map(m: StabilityMap, path: str | None = None, setup: Setup | None = None) -> Any:
     """Two panels: delta vs omega and a vs omega, coloured by alpha_star.
+
+    Both panels carry the stability boundary (alpha* = 0), Corollary 1's region (hatched)
+    and bound (dashed), and the SDP-certified points (the right panel at a = sqrt(delta / K));
+    one legend below them.
 
     Parameters
     ----------
@@ -222,46 +245,64 @@ def plot_stability_map(m: StabilityMap, path: str | None = None, setup: Setup | 
 
     import matplotlib.pyplot as plt
     from matplotlib.colors import Normalize, TwoSlopeNorm
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
 
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), constrained_layout=True)
+    fig, axes = plt.subplots(1, 2, figsize=(12.5, 5.6), layout="constrained")
     lo = float(np.nanmin([m.rate.min(), m.rate_a.min()]))
     hi = float(np.nanmax([m.rate.max(), m.rate_a.max()]))
     # diverging at 0 when some orbits are unstable, otherwise a plain sequential scale
     norm = TwoSlopeNorm(vmin=lo, vcenter=0.0, vmax=hi) if lo < 0 < hi else Normalize(lo, hi)
     cmap = "RdYlGn" if lo < 0 < hi else "viridis"
-    ax = axes[0]
-    pc = ax.pcolormesh(m.omega, m.delta, m.rate, cmap=cmap, norm=norm, shading="auto")
-    ax.contour(m.omega, m.delta, m.rate, levels=[0.0], colors="k", linewidths=1.5)
-    ax.contourf(m.omega, m.delta, m.corollary1.astype(float), levels=[0.5, 1.5], colors="none",
-                hatches=["//"])
-    ax.plot(m.omega, [delta_dagger(m.p1, w) for w in m.omega], "b--", lw=2, label="delta_dagger (Cor. 1)")
+    sdp_ok = np.isfinite(m.sdp_points[:, 2]) if len(m.sdp_points) else np.zeros(0, dtype=bool)
+    panels = (
+        (axes[0], m.delta, m.rate, m.corollary1, [delta_dagger(m.p1, w) for w in m.omega],
+         m.sdp_points[:, 1] if len(m.sdp_points) else np.zeros(0),
+         None if setup is None else setup.delta, "delta = K a^2 [-]",
+         f"over (omega, delta) at p1 = {m.p1:g} 1/s"),
+        (axes[1], m.amplitude, m.rate_a, _corollary1_over_amplitude(m),
+         [math.sqrt(delta_dagger(m.p1, w) / m.K) for w in m.omega],
+         np.sqrt(m.sdp_points[:, 1] / m.K) if len(m.sdp_points) else np.zeros(0),
+         None if setup is None else setup.orbit.a, "orbit amplitude a [m]",
+         f"over (omega, a) at K = {m.K:g}"),
+    )
+    for ax, y, rate, cor, bound, sdp_y, setup_y, ylabel, where in panels:
+        pc = ax.pcolormesh(m.omega, y, rate, cmap=cmap, norm=norm, shading="auto")
+        if ax is axes[0]:
+            ax.set_yscale("log")
+        # the grid's range (the edge cells show half): curves beyond are cut, markers on the edge are not
+        ax.set(xlim=(m.omega[0], m.omega[-1]), ylim=(y[0], y[-1]))
+        if rate.min() < 0 < rate.max():
+            ax.contour(m.omega, y, rate, levels=[0.0], colors="k", linewidths=1.5)
+        if cor.any():
+            ax.contourf(m.omega, y, cor.astype(float), levels=[0.5, 1.5], colors="none", hatches=["//"])
+        ax.plot(m.omega, bound, "b--", lw=2)
+        if len(sdp_y):
+            inside = (sdp_y >= y[0]) & (sdp_y <= y[-1])
+            for sel, style in ((sdp_ok & inside, {"marker": "o", "mfc": "none", "mec": "k"}),
+                               (~sdp_ok & inside, {"marker": "x", "color": "k"})):
+                if sel.any():  # an empty unclipped line would stretch the layout to the origin
+                    ax.plot(m.sdp_points[sel, 0], sdp_y[sel], ls="none", ms=7, clip_on=False, zorder=5, **style)
+        if setup is not None and setup_y is not None:
+            ax.plot(setup.orbit.omega, setup_y, "*", ms=14, color="m", mec="w")
+        ax.set_xlabel("orbit frequency omega [rad/s]")
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"Floquet rate alpha* {where}")
+        fig.colorbar(pc, ax=ax, label="Floquet rate alpha* [1/s]")
+    handles = [Patch(facecolor="none", edgecolor="k", hatch="//", label="Corollary 1 certifies (hatched)"),
+               Line2D([], [], color="b", ls="--", lw=2,
+                      label="Corollary 1 bound: delta_dagger, a_dagger = sqrt(delta_dagger / K)")]
+    if lo < 0 < hi:
+        handles.append(Line2D([], [], color="k", lw=1.5, label="stability boundary alpha* = 0"))
     if len(m.sdp_points):
-        ok = np.isfinite(m.sdp_points[:, 2])
-        ax.plot(m.sdp_points[ok, 0], m.sdp_points[ok, 1], "o", mfc="none", mec="k",
-                label="certified, periodic P(t)")
-        ax.plot(m.sdp_points[~ok, 0], m.sdp_points[~ok, 1], "x", color="k", label="not certified")
+        handles += [Line2D([], [], ls="none", marker="o", mfc="none", mec="k",
+                           label=f"SDP certifies 0.9 alpha* with a periodic P(t) ({_points(int(sdp_ok.sum()))})"),
+                    Line2D([], [], ls="none", marker="x", color="k",
+                           label=f"SDP does not certify ({_points(int((~sdp_ok).sum()))})")]
     if setup is not None:
-        ax.plot(setup.orbit.omega, setup.delta, "*", ms=14, color="m", label="setup")
-    ax.set_yscale("log")
-    ax.set_ylim(m.delta[0], m.delta[-1])
-    ax.set_xlabel("omega [rad/s]")
-    ax.set_ylabel("delta = K a^2")
-    ax.set_title(f"Floquet rate alpha* (p1 = {m.p1}); hatched: Corollary 1 certifies")
-    ax.legend(loc="lower right", fontsize=8)
-    fig.colorbar(pc, ax=ax, label="alpha* [1/s]")
-    ax = axes[1]
-    pc = ax.pcolormesh(m.omega, m.amplitude, m.rate_a, cmap=cmap, norm=norm, shading="auto")
-    ax.contour(m.omega, m.amplitude, m.rate_a, levels=[0.0], colors="k", linewidths=1.5)
-    ax.plot(m.omega, [math.sqrt(delta_dagger(m.p1, w) / m.K) for w in m.omega], "b--", lw=2,
-            label="a_dagger = sqrt(delta_dagger / K)")
-    if setup is not None:
-        ax.plot(setup.orbit.omega, setup.orbit.a, "*", ms=14, color="m", label="setup")
-    ax.set_xlabel("omega [rad/s]")
-    ax.set_ylabel("a [m]")
-    ax.set_ylim(m.amplitude[0], m.amplitude[-1])
-    ax.set_title(f"Floquet rate alpha* over (omega, a) at K = {m.K}")
-    ax.legend(loc="upper right", fontsize=8)
-    fig.colorbar(pc, ax=ax, label="alpha* [1/s]")
+        handles.append(Line2D([], [], ls="none", marker="*", ms=12, color="m", label="this setup"))
+    fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=8)
+    fig.suptitle("Stability map of the orbit: Floquet rate alpha*, Corollary 1's region and SDP certificates")
     if path:
         fig.savefig(path, dpi=120)
     return fig

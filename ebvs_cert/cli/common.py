@@ -271,11 +271,14 @@ def check_figure_path(path: str | os.PathLike[str], option: str) -> Path:
     Raises
     ------
     ConfigError
-        If the folder is missing or not writable, or matplotlib cannot write that format.
+        If ``path`` is a folder, its folder is missing or not writable, or matplotlib cannot
+        write that format.
     """
     from matplotlib.backend_bases import FigureCanvasBase
 
     p = Path(path)
+    if p.is_dir():
+        raise ConfigError(f"{option} {p} is a folder; give a file name, e.g. {p / 'figure.png'}")
     if not p.suffix:
         p = p.with_name(p.name + ".png")
     formats = FigureCanvasBase.get_supported_filetypes()

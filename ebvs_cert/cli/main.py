@@ -162,8 +162,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="random motions per Table 1 trial and seed (with --simulation; default 2)")
     s.add_argument("--table1-seconds", type=_float(positive=True), default=None, metavar="S",
                    help="length of each Table 1 run [s] (with --simulation; default 10)")
-    s.add_argument("--out", default=None, metavar="DIR", help="directory for the figures of --simulation "
-                                                               "(created if missing)")
+    s.add_argument("--out", default=None, metavar="DIR",
+                   help="directory for the figures of --simulation, created if missing: fig5a.png, fig5b.png "
+                        "(diagnostics) and fig5a_paper.png, fig5b_paper.png (the paper's form), each also "
+                        "with _reference_switch; no figures without it")
     s.add_argument("--json", action="store_true", help=_JSON_HELP)
     _handler(s, "paper", "cmd_paper_check")
 
@@ -209,9 +211,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="degree N of the trig polynomial P(t); refused when the SDP would not fit the machine")
     s.add_argument("--alpha", type=_float(), help="certify this rate (default: search the largest)")
     s.add_argument("--iss", action="store_true", help="also compute the ISS gains for b")
-    s.add_argument("--route", choices=("ode", "sdp", "both"), default="both",
-                   help="ode: periodic solution of the Lyapunov ODE, proved for every t (tight); sdp: "
-                        "trigonometric P(t) of degree --degree by SDP; both (default)")
+    s.add_argument("--route", choices=("ode", "sdp", "lifted", "both"), default="both",
+                   help="ode: periodic solution of the Lyapunov ODE, proved for every t (tight), then the lifted "
+                        "route if it proves < 0.95 of the exact rate; lifted: validated transition matrices and a "
+                        "periodic Lyapunov sequence; sdp: trigonometric P(t) of degree --degree by SDP; "
+                        "both (default): ode (+ lifted) and sdp")
     s.add_argument("--json", action="store_true", help=_JSON_HELP)
     _handler(s, "certify", "cmd_certify_ltv")
 

@@ -86,12 +86,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     out = res.to_dict()
     if plot is not None:
         plot_simulation(res, str(plot), setup.orbit.a, setup.orbit.omega)
-        out["plot"] = str(plot)
+        out["plot"] = str(plot.absolute())  # FILE without an extension: FILE.png, the file written
     if args.events_out:
         if res.events is None:
             raise ConfigError("--events-out needs events in the loop (drop --ideal)")
         out["events_out"] = args.events_out
         out["events_out_bytes"] = write_evt3(args.events_out, res.events, setup.camera.width,
                                              setup.camera.height)
-    report(args, "closed-loop simulation", out)
+    report(args, "closed-loop simulation" + (f", figure written to {out['plot']}" if plot is not None else ""), out)
     return 0

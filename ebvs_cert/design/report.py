@@ -127,13 +127,15 @@ def plot_design(result: DesignResult, path: str | Path) -> Path:
     Path
         The file written.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # a bare Figure draws with Agg whatever pyplot's backend is, and leaves that backend alone
+    # (switching it to Agg here would stop a notebook's inline figures)
+    from matplotlib.figure import Figure
 
     ev = result.evaluations
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
+    fig = Figure(figsize=(11.5, 4.8), layout="constrained")
+    ax1, ax2 = fig.subplots(1, 2)
+    fig.suptitle(f"Gain design under limits (objective: {result.objective}): {len(ev)} candidates evaluated, "
+                 + ("feasible" if result.feasible else "no feasible candidate"))
     ok = [e for e in ev if e.feasible]
     cert = [e for e in ev if e.certified and not e.feasible and e.radius is not None]
     if ok:
@@ -146,7 +148,8 @@ def plot_design(result: DesignResult, path: str | Path) -> Path:
         if e is not None and e.radius is not None and e.certified_rate is not None:
             ax1.scatter([e.certified_rate], [e.radius_rel], s=120, marker=mk, c=col, label=lab, zorder=5)
     if result.setup is not None:
-        ax1.axvline(result.setup.limits.alpha_min, color="0.3", ls="--", lw=1, label="alpha_min")
+        ax1.axvline(result.setup.limits.alpha_min, color="0.3", ls="--", lw=1,
+                    label=f"alpha_min = {result.setup.limits.alpha_min:g} 1/s (limit)")
     ax1.set_xlabel("certified decay rate [1/s]")
     ax1.set_ylabel("certified ISS radius / a [-]")
     ax1.set_title("trade-off: certified radius against rate (sampled loop)")
@@ -170,7 +173,6 @@ def plot_design(result: DesignResult, path: str | Path) -> Path:
     ax2.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
     p = Path(path)
     fig.savefig(p, dpi=120)
-    plt.close(fig)
     return p
 
 

@@ -420,53 +420,5 @@ def simulate(setup: Setup | None = None, cfg: SimConfig | None = None,
     )
 
 
-def plot_simulation(res: SimulationResult, path: str | None = None, a: float | None = None,
-                    omega: float | None = None, title: str = "") -> Any:
-    """Position against the target orbit, phase portrait, estimates against truth, command.
-
-    Parameters
-    ----------
-    res : SimulationResult
-        The run.
-    path : str, optional
-        Save the figure here; None: not saved.
-    a, omega : float, optional
-        The target orbit's amplitude [m] and angular frequency [rad/s]; the paper's by default.
-    title : str
-        Title of the first panel (default: the run's mode).
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-        The 2 x 2 figure.
-    """
-    import matplotlib.pyplot as plt
-
-    s = paper_setup()
-    a = s.orbit.a if a is None else a
-    omega = s.orbit.omega if omega is None else omega
-    t, xr = res.t, res.x - res.target
-    fig, ax = plt.subplots(2, 2, figsize=(12, 7), constrained_layout=True)
-    ax[0, 0].plot(t, res.x, lw=1, label="x (robot)")
-    ax[0, 0].plot(t, res.target + a * np.sin(omega * t), "k--", lw=0.8, label="target orbit")
-    if np.any(res.target):
-        ax[0, 0].plot(t, res.target, "r", lw=1, label="target")
-    ax[0, 0].set(xlabel="t [s]", ylabel="x [m]", title=title or ("ideal feedback" if res.ideal else "events in the loop"))
-    ax[0, 0].legend(fontsize=8)
-    tail = t >= t[-1] - 10
-    ax[0, 1].plot(xr[tail], res.v[tail], lw=1, label="last 10 s")
-    th = np.linspace(0, 2 * np.pi, 200)
-    ax[0, 1].plot(a * np.sin(th), a * omega * np.cos(th), "k--", lw=1, label="orbit")
-    ax[0, 1].set(xlabel="x - target [m]", ylabel="xdot [m/s]", title="phase portrait")
-    ax[0, 1].legend(fontsize=8)
-    ax[1, 0].plot(t, xr * res.v, lw=0.8, label="x xdot (true)")
-    ax[1, 0].plot(t, res.xv_hat, lw=0.8, alpha=0.8, label="xv_hat (K1 events)")
-    ax[1, 0].plot(t, res.v, lw=0.8, label="xdot (true)")
-    ax[1, 0].plot(t, res.v_hat, lw=0.8, alpha=0.8, label="v_hat (K2 events)")
-    ax[1, 0].set(xlabel="t [s]", title="estimates", xlim=(max(0, t[-1] - 6), t[-1]))
-    ax[1, 0].legend(fontsize=8, ncol=2)
-    ax[1, 1].plot(t, res.u, lw=0.8)
-    ax[1, 1].set(xlabel="t [s]", ylabel="u (duty)", title="generated C controller output")
-    if path:
-        fig.savefig(path, dpi=110)
-    return fig
+# The figure lives in .plots (matplotlib is no part of the loop); kept importable from here.
+from .plots import plot_simulation  # noqa: E402
