@@ -24,6 +24,10 @@ _LAZY = {
     **dict.fromkeys(("box_certificate", "certified_region_of_attraction", "sampled_region_of_attraction"),
                     "robust"),
     **dict.fromkeys(("LoopCertificate", "certify_plant_loop", "certify_sampled_loop"), "loop_models"),
+    **dict.fromkeys(("RoaCertificate", "certify_region"), "roa"),
+    **dict.fromkeys(("LiftedCertificate", "certify_lifted"), "lifted"),
+    **dict.fromkeys(("OdeCertificate", "certify_lyapunov_ode"), "lyapunov_ode"),
+    **dict.fromkeys(("LtvCertificate", "certify_ltv"), "pipeline"),
 }
 
 __all__ = list(_LAZY)
@@ -41,9 +45,13 @@ if TYPE_CHECKING:  # pragma: no cover
         eta_dagger,  # noqa: F401
     )
     from .iss import IssResult, iss_radius  # noqa: F401
+    from .lifted import LiftedCertificate, certify_lifted  # noqa: F401
     from .loop_models import LoopCertificate, certify_plant_loop, certify_sampled_loop  # noqa: F401
     from .ltv import FloquetResult, PeriodicSystem, floquet, kappa_star  # noqa: F401
     from .lyapunov import LyapunovCertificate, PeriodicLyapunovProblem, RateSearch, max_certified_rate  # noqa: F401
+    from .lyapunov_ode import OdeCertificate, certify_lyapunov_ode  # noqa: F401
     from .maps import StabilityMap, plot_stability_map, stability_map  # noqa: F401
     from .orbit import SetupCertificate, certify_setup, orbit_system  # noqa: F401
+    from .pipeline import LtvCertificate, certify_ltv  # noqa: F401
+    from .roa import RoaCertificate, certify_region  # noqa: F401
     from .robust import box_certificate, certified_region_of_attraction, sampled_region_of_attraction  # noqa: F401

@@ -18,7 +18,8 @@ from ..certify.ltv import PeriodicSystem
 from ..certify.maps import plot_stability_map, stability_map
 from ..certify.orbit import certify_setup, orbit_system
 from ..certify.pipeline import certify_ltv, check_sdp_degree
-from ..certify.robust import box_certificate, certified_region_of_attraction, sampled_region_of_attraction
+from ..certify.roa import certify_region
+from ..certify.robust import box_certificate, sampled_region_of_attraction
 from ..exceptions import CertificationError
 from ..executor import ProgressCallback, resolve_executor
 from .common import PROG, check_figure_path, not_certified, print_json, print_table, progress
@@ -161,9 +162,9 @@ def cmd_certify_ltv(args: argparse.Namespace) -> int:
     """
     system = PeriodicSystem.from_sympy(args.matrix, args.period, B=args.b)
     route = getattr(args, "route", "both")
-    if system.trig is not None and route != "ode":
+    if system.trig is not None and route in ("sdp", "both"):
         check_sdp_degree(system, args.degree)  # before anything runs
-    steps = {"ode": "Lyapunov ODE", "sdp": f"SDP of degree {args.degree}",
+    steps = {"ode": "Lyapunov ODE", "sdp": f"SDP of degree {args.degree}", "lifted": "lifted system",
              "both": f"Lyapunov ODE, SDP of degree {args.degree}"}[route]
     with progress(f"certify-ltv: Floquet, {steps}" + (", ISS gains" if args.iss else ""), enabled=not args.json):
         res = certify_ltv(system, degree=args.degree, alpha=args.alpha, iss=args.iss, route=route)
@@ -172,7 +173,7 @@ def cmd_certify_ltv(args: argparse.Namespace) -> int:
         print_json(out)
     else:
         print_table("periodic system", {k: v for k, v in out.items()
-                                         if k not in ("certificate", "tried", "floquet_exponents", "ode")})
+                                         if k not in ("certificate", "tried", "floquet_exponents", "ode", "lifted")})
     return 0 if res.certified else not_certified(res.status)
 
 
@@ -235,9 +236,13 @@ def cmd_robust(args: argparse.Namespace) -> int:
     reasons = [] if box.certified else [f"box: {box.status}"]
     if args.roa:
         try:
-            with progress("robust: certified region of attraction", enabled=not args.json):
-                out["roa_certified"] = certified_region_of_attraction(setup, degree=args.degree).to_dict()
-        except CertificationError as exc:  # the orbit is unstable or no certificate was found
+            with progress("robust: certified region of attraction (proved) and the simulated one",
+                          enabled=not args.json):
+                roa = certify_region(setup)  # its own P(t), of the degree it searches best
+            out["roa_certified"] = roa.to_dict()
+            if not roa.certified:  # the orbit is unstable or no level was proved
+                reasons.append(f"region of attraction: {roa.status}")
+        except CertificationError as exc:  # no SDP could be set up
             out["roa_certified"] = {"certified": False, "status": str(exc)}
             reasons.append(f"region of attraction: {exc}")
         if args.samples:
@@ -250,8 +255,10 @@ def cmd_robust(args: argparse.Namespace) -> int:
     if args.json:
         print_json(out)
     else:
+        roa_lines = ("certified", "ball_radius", "simulated_radius", "ratio_simulated_over_certified", "status")
         for k, v in out.items():
-            print_table(k, {kk: vv for kk, vv in v.items() if kk not in ("angles", "radius_per_direction")})
+            print_table(k, {kk: vv for kk, vv in v.items() if kk not in ("angles", "radius_per_direction")
+                            and (k != "roa_certified" or kk in roa_lines)})
     return not_certified("; ".join(reasons)) if reasons else 0
 
 
