@@ -201,7 +201,9 @@ def window_error_bounds(setup: Setup, orb: SampledOrbit, margin: float = ENVELOP
     The net count of a window is sum_p (Delta L_p - Delta rho_p) / C: Theorem 1 bounds the
     first part against the isolated quantity (``bound(dt)`` counts: L_time dt^2 + L_space dt),
     and the residuals rho_p (|rho_p| < C per pixel) give the quantisation, a difference
-    R_{k-1} - R_k of one bounded sequence |R_k| <= sum |w| (counts).
+    R_{k-1} - R_k of one bounded sequence |R_k| <= sum |w| (counts). A pattern whose estimate
+    only approximates what the law takes it for (x xdot, xdot; a Gaussian bump, a tanh ramp)
+    adds the approximation error over the envelope (``EstimatorBounds.approx``, 0 for the paper's).
 
     Parameters
     ----------
@@ -215,7 +217,8 @@ def window_error_bounds(setup: Setup, orb: SampledOrbit, margin: float = ENVELOP
     Returns
     -------
     dict
-        ``eps_q``, ``eps_l`` (Theorem 1, estimate units per window), ``counts_q``, ``counts_l``
+        ``eps_q``, ``eps_l`` (Theorem 1 plus the approximation error ``approx_q``, ``approx_l``,
+        estimate units per window), ``counts_q``, ``counts_l``
         (the bound on R), ``per_count_q``, ``per_count_l`` (estimate per count) and the envelope.
     """
     dt, pl = setup.control.dt, setup.plant
@@ -231,7 +234,8 @@ def window_error_bounds(setup: Setup, orb: SampledOrbit, margin: float = ENVELOP
     for key, pattern, kernel in (("q", setup.pattern_q, setup.kernel_q), ("l", setup.pattern_l, setup.kernel_l)):
         b = estimator_bounds(pattern, kernel, setup.camera, env, dt)
         per = 1.0 / (abs(b.constant) * dt)
-        out[f"eps_{key}"] = b.bound(dt) * per
+        out[f"eps_{key}"] = b.bound(dt) * per + b.approx  # plus sup |estimate - x xdot (xdot)| over env
+        out[f"approx_{key}"] = b.approx
         out[f"counts_{key}"] = float(np.abs(kernel.weight_array()).sum())
         out[f"per_count_{key}"] = per
     return out

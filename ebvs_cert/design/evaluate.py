@@ -9,6 +9,11 @@ on the periodic orbit what each limit of ``setup.limits`` bounds: the duty cycle
 the feedback's worst case inside the certified tube), the travel, the speed and the
 acceleration, the DVS dead zone after a reversal and the event rate of each kernel.
 
+Patterns need not be polynomial: the law takes K1's estimate for x xdot and K2's for xdot
+(:func:`~ebvs_cert.model.estimator.estimate_target` must say so, else the candidate is refused),
+and where the profile only approximates them (a Gaussian bump, a tanh ramp) the error bound
+carries the approximation error over the envelope (``approx_q``, ``approx_l``).
+
 Examples
 --------
 >>> from ebvs_cert.setup import paper_setup
@@ -29,9 +34,10 @@ import sympy as sp
 from ..certify.loop_models import ENVELOPE_MARGIN, RUNNING_PHASE, certify_sampled_loop
 from ..certify.sampled import SampledLoop, SampledOrbit
 from ..exceptions import CertificationError, ProfileError
+from ..model.estimator import XDOT, X, estimate_target
 from ..setup import Kernel, Pattern, Setup, U
 
-__all__ = ["Candidate", "Evaluation", "evaluate", "default_x_max", "dead_zone", "LIMIT_NAMES"]
+__all__ = ["Candidate", "Evaluation", "evaluate", "default_x_max", "dead_zone", "pattern_problem", "LIMIT_NAMES"]
 
 #: The limits :func:`evaluate` checks, in the order a report names them.
 LIMIT_NAMES = ("u_max", "x_max", "v_max", "a_max", "event_rate_max", "dead_zone_max", "alpha_min")
@@ -132,6 +138,11 @@ class Evaluation:
     """Half the peak-to-peak position of the sampled loop's periodic orbit [m] (the tube's centre line)."""
     orbit_center: float = math.nan
     """Mid-range position of that orbit [m]."""
+    approx_q: float | None = None
+    """The part of ``eps_q`` that is the approximation error sup |estimate - x xdot| over the envelope
+    [m^2/s] (0 for the quadratic), None when the certificate's error bound does not report it."""
+    approx_l: float | None = None
+    """The same for ``eps_l`` against xdot [m/s] (0 for the linear ramp)."""
 
     @property
     def feasible(self) -> bool:
@@ -160,6 +171,30 @@ class Evaluation:
 
 def _fprime(pattern: Pattern) -> Any:
     return sp.lambdify(U, sp.diff(pattern.numeric_expr(), U), "numpy")
+
+
+def pattern_problem(setup: Setup) -> str | None:
+    """Why the law cannot use the patterns' estimates, or None when K1's leads with x xdot and K2's with xdot.
+
+    Parameters
+    ----------
+    setup : Setup
+        The patterns.
+
+    Returns
+    -------
+    str or None
+        The reason, naming the kernel and what its estimate isolates.
+    """
+    for name, pattern, want in (("K1", setup.pattern_q, X * XDOT), ("K2", setup.pattern_l, XDOT)):
+        try:
+            got = estimate_target(pattern)
+        except ProfileError as exc:
+            return f"pattern: the law takes {name}'s estimate for {want}, but {exc}"
+        if got != want:
+            return (f"pattern: the law takes {name}'s estimate for {want}, but the pattern {pattern.expr} gives "
+                    f"an estimate led by {got}")
+    return None
 
 
 def default_x_max(setup: Setup) -> float:
@@ -256,6 +291,10 @@ def evaluate(setup: Setup, iss: bool = True, phases: int = 1) -> Evaluation:
     lim = setup.limits
     nan = math.nan
     pattern_note: tuple[str, ...] = ()
+    problem = pattern_problem(setup)
+    if problem is not None:
+        return Evaluation(cand, False, nan, None, None, None, None, None, nan, nan, nan, nan, nan, nan, nan,
+                          nan, (("pattern", nan, nan),), f"not certified: {problem}")
     try:
         loop = SampledLoop(setup)
         orb = loop.analyse(RUNNING_PHASE)
@@ -268,10 +307,12 @@ def evaluate(setup: Setup, iss: bool = True, phases: int = 1) -> Evaluation:
         return Evaluation(cand, False, nan, None, None, None, None, None, nan, nan, nan, nan, nan, nan, nan,
                           nan, (("orbit", nan, nan),), f"not certified: {exc}")
     x, v = orb.z[:, 0], orb.z[:, 1]
-    radius = radius_pos = eps_q = eps_l = None
+    radius = radius_pos = eps_q = eps_l = approx_q = approx_l = None
     if cert.iss is not None:
         radius, radius_pos = float(cert.iss["state_upper"]), float(cert.iss["position_upper"])
-        eps_q, eps_l = float(cert.iss["error_bound"]["eps_q"]), float(cert.iss["error_bound"]["eps_l"])
+        bound = cert.iss["error_bound"]
+        eps_q, eps_l = float(bound["eps_q"]), float(bound["eps_l"])
+        approx_q, approx_l = bound.get("approx_q"), bound.get("approx_l")
     peak_orbit = float(np.max(np.abs(orb.u)))
     peak = _feedback_worst(setup, orb, eps_q or 0.0, eps_l or 0.0, radius or 0.0) if iss else peak_orbit
     x_ext = float(np.max(np.abs(x))) + (radius_pos or 0.0)
@@ -294,4 +335,4 @@ def evaluate(setup: Setup, iss: bool = True, phases: int = 1) -> Evaluation:
         bad.append(("alpha_min", nan if rate is None else float(rate), float(lim.alpha_min)))
     return Evaluation(cand, bool(cert.certified), float(cert.floquet_rate), rate, radius, radius_pos, eps_q, eps_l,
                       peak_orbit, peak, x_ext, v_peak, a_peak, rq, rl, dz, tuple(bad), cert.status, tuple(cert.notes) + pattern_note,
-                      orb.amplitude, orb.center)
+                      orb.amplitude, orb.center, approx_q, approx_l)

@@ -30,7 +30,7 @@ from ..certify.loop_models import DEFAULT_PHASES, ENVELOPE_MARGIN
 from ..exceptions import ConfigError
 from ..executor import map_tasks, open_executor
 from ..setup import SWITCHES, Setup, setup_to_toml
-from .evaluate import LIMIT_NAMES, Candidate, Evaluation, dead_zone, default_x_max, evaluate
+from .evaluate import LIMIT_NAMES, Candidate, Evaluation, dead_zone, default_x_max, evaluate, pattern_problem
 
 __all__ = ["DesignSpace", "DesignResult", "design", "OBJECTIVES", "NICE_DT", "SCREEN_PHASES"]
 
@@ -146,7 +146,10 @@ def _a_range(base: Setup, space: DesignSpace) -> tuple[float, float]:
 
 
 def _precheck(base: Setup) -> str | None:
-    """A limit no candidate can meet, found without certifying anything."""
+    """A limit no candidate can meet (or patterns the law cannot use), found without certifying anything."""
+    problem = pattern_problem(base)
+    if problem is not None:
+        return problem
     lim, pl = base.limits, base.plant
     drag = max(abs(pl.p3_fwd) / pl.p2_fwd, abs(pl.p3_bwd) / pl.p2_bwd)
     if lim.u_max <= drag:
@@ -292,15 +295,17 @@ def _design(setup: Setup, objective: str, space: DesignSpace, executor: Any,
     # the readback: the best candidates over the grid's phases, as `certify` checks them
     t0 = time.perf_counter()
     ranked = sorted((e for e in evals if e.feasible), key=lambda e: _score(e, objective))[:max(space.verify, 1)]
-    items = [(e.candidate.apply(setup), DEFAULT_PHASES) for e in [*ranked, baseline]]
-    full = map_tasks(_task, items, executor=executor, store=store, key=_task_key,
-                     progress=lambda d, n: say(f"every grid phase: {d}/{n} candidates"))
-    baseline = full[-1]
-    held = [e for e in full[:-1] if e.feasible]
+    cands = list(dict.fromkeys(e.candidate for e in [*ranked, baseline]))  # the baseline may rank among the best
+    items = [(c.apply(setup), DEFAULT_PHASES) for c in cands]
+    done = dict(zip(cands, map_tasks(_task, items, executor=executor, store=store, key=_task_key,
+                                     progress=lambda d, n: say(f"every grid phase: {d}/{n} candidates"))))
+    baseline = done[baseline.candidate]
+    held = [done[e.candidate] for e in ranked if done[e.candidate].feasible]
     sec["phases"] = time.perf_counter() - t0
     if not held:
+        first = done[ranked[0].candidate]
         why = (f"none of the {len(ranked)} best candidates holds at every phase of the window grid (e.g. "
-               f"{full[0].status}; limits broken: {', '.join(v[0] for v in full[0].violations) or 'none'})")
+               f"{first.status}; limits broken: {', '.join(v[0] for v in first.violations) or 'none'})")
         return DesignResult(False, objective, None, None, baseline, tuple(evals), why, "phases", sec)
     best = min(held, key=lambda e: _score(e, objective))
     chosen = best.candidate.apply(setup)

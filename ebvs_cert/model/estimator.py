@@ -43,25 +43,14 @@ from .profile import (
     derivatives,
     first_order_rate,
     ideal_net_count,
+    proved_sup_abs,
     sup_abs,
     symbolic_sup_affine,
 )
 
-__all__ = [
-    "X",
-    "XDOT",
-    "MotionEnvelope",
-    "EstimatorDerivation",
-    "EstimatorBounds",
-    "derive_estimator",
-    "estimator_bounds",
-    "ideal_net_count",
-    "first_order_rate",
-    "estimator_function",
-    "check_profile_smooth",
-    "sup_abs",
-    "RESERVED_NAMES",
-]
+__all__ = ["X", "XDOT", "MotionEnvelope", "EstimatorDerivation", "EstimatorBounds", "derive_estimator",
+           "estimate_target", "estimator_bounds", "ideal_net_count", "first_order_rate", "estimator_function",
+           "check_profile_smooth", "sup_abs", "RESERVED_NAMES"]
 
 X = sp.Symbol("x", real=True)
 XDOT = sp.Symbol("xdot", real=True)
@@ -138,18 +127,10 @@ class EstimatorDerivation:
         dict
             Each expression as its sympy string; :meth:`from_dict` reads it back.
         """
-        return {
-            "profile": str(self.profile),
-            "M": str(self.M),
-            "constant": str(self.constant),
-            "isolates": str(self.isolates),
-            "asymmetric_term": str(self.asymmetric_term),
-            "weighted_M": str(self.weighted_M),
-            "L_time": str(self.L_time),
-            "L_space": str(self.L_space),
-            "eps_paper": None if self.eps_paper is None else str(self.eps_paper),
-            "F_paper": [None if e is None else str(e) for e in self.F_paper],
-        }
+        names = ("profile", "M", "constant", "isolates", "asymmetric_term", "weighted_M", "L_time", "L_space")
+        return {**{k: str(getattr(self, k)) for k in names},
+                "eps_paper": None if self.eps_paper is None else str(self.eps_paper),
+                "F_paper": [None if e is None else str(e) for e in self.F_paper]}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> EstimatorDerivation:
@@ -238,18 +219,14 @@ def derive_estimator(pattern: Pattern) -> EstimatorDerivation:
         subs = {F1: F_paper[0], F2: F_paper[1], F3: F_paper[2]}
         eps = sp.simplify((L_time.subs(subs) * DT + L_space.subs(subs) * DT) / sp.Abs(constant))
         eps = sp.simplify(sp.expand(eps))
-    return EstimatorDerivation(
-        profile=f,
-        M=M,
-        constant=constant,
-        isolates=isolates,
-        asymmetric_term=asym,
-        weighted_M=weighted,
-        L_time=L_time,
-        L_space=L_space,
-        eps_paper=eps,
-        F_paper=F_paper,
-    )
+    return EstimatorDerivation(profile=f, M=M, constant=constant, isolates=isolates, asymmetric_term=asym,
+                               weighted_M=weighted, L_time=L_time, L_space=L_space, eps_paper=eps,
+                               F_paper=F_paper)
+
+
+#: The numeric fields of :class:`EstimatorBounds` written as they are.
+_BOUND_FIELDS = ("L_time", "L_space", "L_space_tight", "constant", "eps", "eps_paper", "first_moment",
+                 "total_weight", "dt")
 
 
 @dataclass(frozen=True)
@@ -258,9 +235,11 @@ class EstimatorBounds:
 
     ``L_time`` and ``L_space`` use F_n over the pixels the kernel actually sees;
     ``L_space_tight`` replaces N_u N_v N_u^2/8 by sum(|w| u^2)/2. ``eps`` is
-    (L_time dt + L_space) / |constant|: the bound on the error of the isolated
-    quantity (x xdot, xdot, ...). ``*_paper`` use the paper's simplified
-    F_n = sup |f^(n)| over |u| <= N_u.
+    (L_time dt + L_space) / |constant| + ``approx``: the bound on the error of the
+    estimate as the quantity the law takes it for (``target``: x xdot, xdot), where
+    ``approx`` is the sup over the envelope of |isolates - target| (zero when the
+    profile isolates its target exactly, as the paper's do). ``*_paper`` use the
+    paper's simplified F_n = sup |f^(n)| over |u| <= N_u.
 
     Attributes
     ----------
@@ -280,6 +259,11 @@ class EstimatorBounds:
         Counting window [s].
     status : str
         "ok", or why the kernel's estimate carries an extra term.
+    approx : float
+        Proved bound on sup |isolates - target| over the envelope (target's units): a window's
+        estimate errs against the target by at most bound(dt) / (|constant| dt) + approx.
+    target : str
+        What the law takes the estimate for (:func:`estimate_target`).
     """
 
     u_seen: tuple[float, float]
@@ -295,6 +279,8 @@ class EstimatorBounds:
     total_weight: float
     dt: float
     status: str = field(default="ok")
+    approx: float = 0.0
+    target: str = ""
 
     def bound(self, dt: float | None = None) -> float:
         """L_time dt^2 + L_space_tight dt: Theorem 1's bound on |N_net - M dt| per window.
@@ -320,21 +306,9 @@ class EstimatorBounds:
         dict
             One key per field, F and F_paper split into F1..F3 and F1_paper..F3_paper.
         """
-        return {
-            "u_seen": list(self.u_seen),
-            "F1": self.F[0], "F2": self.F[1], "F3": self.F[2],
-            "F1_paper": self.F_paper[0], "F2_paper": self.F_paper[1], "F3_paper": self.F_paper[2],
-            "L_time": self.L_time,
-            "L_space": self.L_space,
-            "L_space_tight": self.L_space_tight,
-            "constant": self.constant,
-            "eps": self.eps,
-            "eps_paper": self.eps_paper,
-            "first_moment": self.first_moment,
-            "total_weight": self.total_weight,
-            "dt": self.dt,
-            "status": self.status,
-        }
+        return {"u_seen": list(self.u_seen), **{f"F{i + 1}": self.F[i] for i in range(3)},
+                **{f"F{i + 1}_paper": self.F_paper[i] for i in range(3)},
+                **{k: getattr(self, k) for k in _BOUND_FIELDS + ("status", "approx", "target")}}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> EstimatorBounds:
@@ -351,16 +325,11 @@ class EstimatorBounds:
             Equal to the one written.
         """
         lo, hi = data["u_seen"]
-        return cls(
-            u_seen=(float(lo), float(hi)),
-            F=(float(data["F1"]), float(data["F2"]), float(data["F3"])),
-            F_paper=(float(data["F1_paper"]), float(data["F2_paper"]), float(data["F3_paper"])),
-            L_time=float(data["L_time"]), L_space=float(data["L_space"]),
-            L_space_tight=float(data["L_space_tight"]), constant=float(data["constant"]),
-            eps=float(data["eps"]), eps_paper=float(data["eps_paper"]),
-            first_moment=float(data["first_moment"]), total_weight=float(data["total_weight"]),
-            dt=float(data["dt"]), status=str(data.get("status", "ok")),
-        )
+        F = tuple(float(data[f"F{i}"]) for i in (1, 2, 3))
+        Fp = tuple(float(data[f"F{i}_paper"]) for i in (1, 2, 3))
+        return cls(u_seen=(float(lo), float(hi)), F=F, F_paper=Fp,  # type: ignore[arg-type]
+                   **{k: float(data[k]) for k in _BOUND_FIELDS}, status=str(data.get("status", "ok")),
+                   approx=float(data.get("approx", 0.0)), target=str(data.get("target", "")))
 
 
 def _mu_range(camera: Camera, env: MotionEnvelope) -> tuple[float, float]:
@@ -398,6 +367,58 @@ def _param_subs(pattern: Pattern) -> dict[sp.Symbol, float]:
     return out
 
 
+def estimate_target(pattern: Pattern) -> sp.Expr:
+    """What the law takes the pattern's estimate for: the monomial x^n xdot leading its isolates at x = 0.
+
+    The estimate (counts over ``constant dt``) is ``isolates`` = xdot phi(x); the law uses it as
+    x^n xdot, n the order of phi at x = 0, whatever phi's leading coefficient (so a gain error
+    is part of the approximation error). x xdot for a Gaussian bump, xdot for a tanh ramp.
+
+    Parameters
+    ----------
+    pattern : Pattern
+        The profile f(u).
+
+    Returns
+    -------
+    sympy.Expr
+        ``x*xdot``, ``xdot`` or another x^n xdot.
+
+    Raises
+    ------
+    ProfileError
+        If phi has no leading power of x at x = 0 (e.g. |x| or a pole there).
+
+    Examples
+    --------
+    >>> estimate_target(Pattern("A*exp(-u**2/(2*s**2))", {"A": 9.0, "s": 1e3}))
+    x*xdot
+    """
+    phi = derive_estimator(pattern).isolates / XDOT  # M is xdot f'(mu(x)) times a constant
+    phi = sp.simplify(phi) if phi.has(XDOT) else phi
+    try:
+        mono = phi.as_leading_term(X).as_independent(X, as_Add=False)[1]
+    except (NotImplementedError, ValueError, TypeError):
+        mono = None
+    n = sp.degree(mono, X) if mono is not None and mono.is_polynomial(X) else None
+    if n is None or mono != X**n:
+        raise ProfileError(f"the estimate xdot*({phi}) has no leading power of x at x = 0 (got {mono})")
+    return X**n * XDOT
+
+
+@lru_cache(maxsize=128)
+def _approx_expr(pattern: Pattern, camera: Camera, kernel: Kernel) -> tuple[sp.Expr | None, sp.Expr | None]:
+    """(target, (isolates - target) / xdot in x in numbers), or (None, None) without a target."""
+    try:
+        target = estimate_target(pattern)
+    except ProfileError:
+        return None, None
+    e = derive_estimator(pattern).isolates / XDOT - target / XDOT
+    e = e.subs(_numeric_subs(camera, kernel)).subs(_param_subs(pattern))
+    e = sp.simplify(e) if e.has(XDOT) else e
+    return (target, e) if e.free_symbols <= {X} else (None, None)
+
+
 def estimator_bounds(
     pattern: Pattern,
     kernel: Kernel,
@@ -423,14 +444,17 @@ def estimator_bounds(
     Returns
     -------
     EstimatorBounds
-        F_n, L_time, L_space, the lumped constant and the normalised error eps.
+        F_n, L_time, L_space, the lumped constant, the approximation error of the estimate
+        against what the law takes it for (sup over the envelope, proved by interval
+        arithmetic) and the normalised error eps, which includes it.
 
     Raises
     ------
     KernelError
         If the kernel does not fit the sensor.
     ProfileError
-        If the kernel sees columns outside the pattern, or f is not C^3 there.
+        If the kernel sees columns outside the pattern, f is not C^3 there, or its
+        approximation error has no interval extension (:func:`~.profile.proved_sup_abs`).
     """
     if not (dt > 0 and math.isfinite(dt)):
         raise ProfileError(f"window dt must be positive, got {dt}")
@@ -467,21 +491,17 @@ def estimator_bounds(
             "the rate -(fx/(C Z)) xdot f''(mu) sum(w u) to the estimator (reported, not dropped)"
         )
     L_time = lt(F)
+    target, err, x_range = *_approx_expr(pattern, camera, kernel), (envelope.x_min, envelope.x_max)
+    if err is None:
+        status = (("" if status == "ok" else status + "; ")
+                  + "no x^n xdot leads the estimate at x = 0: the bounds are against what it isolates")
+    approx = 0.0 if err is None or err == 0 else envelope.v_max * proved_sup_abs(err, X, *x_range)[1]
     return EstimatorBounds(
-        u_seen=(lo, hi),
-        F=F,
-        F_paper=F_paper,
-        L_time=L_time,
-        L_space=ls(F),
-        L_space_tight=ls_tight,
-        constant=cval,
-        eps=(L_time * dt + ls(F)) / abs(cval) if cval else math.inf,
-        eps_paper=(lt(F_paper) * dt + ls(F_paper)) / abs(cval) if cval else math.inf,
-        first_moment=kernel.first_moment,
-        total_weight=kernel.total_weight,
-        dt=dt,
-        status=status,
-    )
+        u_seen=(lo, hi), F=F, F_paper=F_paper, L_time=L_time, L_space=ls(F), L_space_tight=ls_tight,
+        constant=cval, eps=(L_time * dt + ls(F)) / abs(cval) + approx if cval else math.inf,
+        eps_paper=(lt(F_paper) * dt + ls(F_paper)) / abs(cval) + approx if cval else math.inf,
+        first_moment=kernel.first_moment, total_weight=kernel.total_weight, dt=dt, status=status,
+        approx=approx, target="" if target is None else str(target))
 
 
 def estimator_function(pattern: Pattern, kernel: Kernel, camera: Camera,

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -27,10 +28,12 @@ from sympy.calculus.util import continuous_domain
 from ..exceptions import ProfileError
 from ..setup import Camera, Kernel, Pattern, U
 
-__all__ = ["MotionEnvelope", "derivatives", "lambdify_u", "check_profile_smooth", "sup_abs",
+__all__ = ["MotionEnvelope", "derivatives", "lambdify_u", "check_profile_smooth", "sup_abs", "proved_sup_abs",
            "symbolic_sup_affine", "profile_function", "ideal_net_count", "first_order_rate"]
 
 _NONSMOOTH = (sp.sign, sp.Heaviside, sp.DiracDelta, sp.floor, sp.ceiling, sp.frac, sp.Piecewise)
+#: Boxes of the interval bisection in :func:`proved_sup_abs` at most (the bound stays valid when hit).
+MAX_BOXES = 4000
 
 
 @dataclass(frozen=True)
@@ -239,6 +242,110 @@ def sup_abs(expr: sp.Expr, lo: float, hi: float, n_grid: int = 4097) -> float:
         )
         best = max(best, -float(res.fun))
     return best
+
+
+@lru_cache(maxsize=256)
+def _interval_function(expr: sp.Expr, var: sp.Symbol) -> Callable[[Any], Any]:
+    """expr as a function of mpmath intervals: hyperbolic functions rewritten in exp, constants exact."""
+    import mpmath  # lazily, as scipy above
+
+    iv = mpmath.iv
+    e = expr.rewrite(sp.exp) if expr.has(sp.cosh, sp.sinh, sp.tanh, sp.sech, sp.csch, sp.coth) else expr
+    ns = {"exp": iv.exp, "log": iv.log, "sqrt": iv.sqrt, "sin": iv.sin, "cos": iv.cos, "tan": iv.tan,
+          "pi": iv.pi, "E": iv.e, "mpf": lru_cache(maxsize=None)(lambda t: iv.mpf(mpmath.mpf(t)))}
+    return sp.lambdify(var, e, modules=[ns, "mpmath"])
+
+
+def proved_sup_abs(expr: sp.Expr, var: sp.Symbol, lo: float, hi: float, rel_tol: float = 1e-3
+                   ) -> tuple[float, float]:
+    """Bounds on sup |expr| over [lo, hi] by interval arithmetic: lower <= sup <= upper, proved.
+
+    Branch and bound: the interval [lo, hi] is cut into boxes; on each the enclosure of expr is
+    the hull of its end points where the enclosure of expr' excludes 0 (monotone there), else the
+    tighter of the natural and the mean-value enclosures (mpmath's outward-rounded intervals, the
+    expression's constants exact). The box of the largest upper bound is halved until that bound
+    is within ``rel_tol`` of the largest value found.
+
+    Parameters
+    ----------
+    expr : sympy.Expr
+        A function of ``var`` alone, built from +, *, powers, exp, log, sqrt, sin, cos, tan and
+        the hyperbolic functions.
+    var : sympy.Symbol
+        Its variable.
+    lo, hi : float
+        The interval.
+    rel_tol : float
+        Relative gap between the bounds at which the bisection stops.
+
+    Returns
+    -------
+    tuple of float
+        (lower, upper): lower is attained at a point of [lo, hi] (up to rounding); upper is proved.
+
+    Raises
+    ------
+    ProfileError
+        If the interval is empty, or expr uses a function without an interval extension or is
+        not finite on the interval.
+
+    Examples
+    --------
+    >>> x = sp.Symbol("x")
+    >>> low, up = proved_sup_abs(x * sp.exp(-x**2) - x, x, -1.0, 2.0)
+    >>> bool(low <= 2 - 2 * math.exp(-4) <= up <= low * 1.001)
+    True
+    """
+    import heapq
+
+    import mpmath
+
+    if lo > hi:
+        raise ProfileError(f"empty interval [{lo}, {hi}]: the lower end must not exceed the upper")
+    if not expr.has(var):
+        return abs(float(expr)), abs(float(expr))
+    iv = mpmath.iv
+
+    def enc(a: float, b: float) -> tuple[float, float]:
+        """(|expr| at the midpoint, a lower bound; sup |expr| over [a, b], an upper bound)."""
+        m = 0.5 * (a + b)
+        fm = f(iv.mpf(m))
+        mid = float(mpmath.mpf(min(abs(fm.a), abs(fm.b))))
+        dbox = df(iv.mpf([a, b]))
+        if dbox.a > 0 or dbox.b < 0:  # monotone on the box: the end points bound it
+            ends = [f(iv.mpf(a)), f(iv.mpf(b))]
+            return max(mid, *(float(mpmath.mpf(min(abs(e.a), abs(e.b)))) for e in ends)), \
+                max(float(mpmath.mpf(max(abs(e.a), abs(e.b)))) for e in ends)
+        box = iv.mpf([a, b])
+        nat, mv = f(box), fm + dbox * (box - m)
+        up = min(max(abs(nat.a), abs(nat.b)), max(abs(mv.a), abs(mv.b)))
+        return mid, float(up)
+
+    try:
+        f, df = _interval_function(expr, var), _interval_function(sp.diff(expr, var), var)
+        edges = np.linspace(lo, hi, 9)
+        heap: list[tuple[float, float, float]] = []
+        best = 0.0
+        for a, b in zip(edges[:-1], edges[1:]):
+            low, up = enc(float(a), float(b))
+            best = max(best, low)
+            heapq.heappush(heap, (-up, float(a), float(b)))
+        while len(heap) < MAX_BOXES and -heap[0][0] > best * (1 + rel_tol) + 1e-300:
+            _, a, b = heapq.heappop(heap)
+            m = 0.5 * (a + b)
+            if not a < m < b:  # a box of one float: its bound is what it is
+                heapq.heappush(heap, (-enc(a, b)[1], a, b))
+                break
+            for s, t in ((a, m), (m, b)):
+                low, up = enc(s, t)
+                best = max(best, low)
+                heapq.heappush(heap, (-up, s, t))
+    except (TypeError, ValueError, NotImplementedError, AttributeError, ZeroDivisionError) as exc:
+        raise ProfileError(f"cannot bound |{expr}| on [{lo}, {hi}] by interval arithmetic: {exc}") from exc
+    upper = -heap[0][0]
+    if not math.isfinite(upper):
+        raise ProfileError(f"|{expr}| is not bounded on [{lo}, {hi}] (interval enclosure {upper})")
+    return best, upper
 
 
 def symbolic_sup_affine(d: sp.Expr, half_width: sp.Expr) -> sp.Expr | None:
