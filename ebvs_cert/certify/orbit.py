@@ -140,6 +140,11 @@ class SetupCertificate:
         """True when some rate was certified."""
         return self.rate_search.certified
 
+    @property
+    def status(self) -> str:
+        """What was certified, or why not (the rate search's status, as in ``to_dict``)."""
+        return self.rate_search.status
+
     def P(self, t: Any) -> np.ndarray:
         """P(t) of the largest certified rate, at times t in seconds.
 
