@@ -438,7 +438,8 @@ def _jump_rate_loss(coeffs: list[np.ndarray], lows: list[float], T: float) -> fl
 
 
 def _certify_at(sys: PeriodicSystem, fl: FloquetResult, target: float, Q: np.ndarray | None, degree: int,
-                pieces: int | None, progress: Callable[[str], None] | None) -> OdeCertificate:
+                pieces: int | None, progress: Callable[[str], None] | None,
+                budget: int = MAX_SUBINTERVALS) -> OdeCertificate:
     """One attempt at rate ``target`` (below the exact rate)."""
     t0 = time.perf_counter()
     exact, T = fl.rate, sys.period
@@ -459,7 +460,7 @@ def _certify_at(sys: PeriodicSystem, fl: FloquetResult, target: float, Q: np.nda
     lows = []
     for i, c in enumerate(coeffs):
         ok, k, m, lo, hi, why = _prove_piece(c, breaks[i], breaks[i + 1], target, sys.trig, w,
-                                             MAX_SUBINTERVALS - used)
+                                             budget - used)
         used += k
         if not ok:
             sec["prove"] = time.perf_counter() - t2
@@ -482,7 +483,8 @@ def _certify_at(sys: PeriodicSystem, fl: FloquetResult, target: float, Q: np.nda
 def certify_lyapunov_ode(sys: PeriodicSystem, alpha: float | None = None, fraction: float = DEFAULT_FRACTION,
                          floquet_result: FloquetResult | None = None, Q: np.ndarray | None = None,
                          degree: int = CHEB_DEGREE, pieces: int | None = None,
-                         progress: Callable[[str], None] | None = None) -> OdeCertificate:
+                         progress: Callable[[str], None] | None = None,
+                         max_subintervals: int = MAX_SUBINTERVALS) -> OdeCertificate:
     """Prove exponential stability with the periodic solution of the Lyapunov ODE, for every t.
 
     With ``alpha`` given, that rate is tried alone. Otherwise ``fraction`` of the exact rate is
@@ -508,6 +510,8 @@ def certify_lyapunov_ode(sys: PeriodicSystem, alpha: float | None = None, fracti
         Initial number of pieces (split further where the interpolant needs it).
     progress : callable, optional
         Called with a short text after each step.
+    max_subintervals : int
+        Budget of sub-intervals of the proof, per rate tried.
 
     Returns
     -------
@@ -540,7 +544,7 @@ def certify_lyapunov_ode(sys: PeriodicSystem, alpha: float | None = None, fracti
     failed: list[str] = []
     cert = None
     for target in targets:
-        cert = _certify_at(sys, fl, target, Q, degree, pieces, progress)
+        cert = _certify_at(sys, fl, target, Q, degree, pieces, progress, max_subintervals)
         if cert.certified:
             break
         failed.append(f"{target / exact:.2f}")

@@ -35,15 +35,20 @@ from .lyapunov import (
     check_lyapunov_size,
     max_certified_rate,
 )
-from .lyapunov_ode import OdeCertificate, certify_lyapunov_ode
+from .lyapunov_ode import DEFAULT_FRACTION, OdeCertificate, certify_lyapunov_ode
 
 __all__ = ["LtvCertificate", "certify_ltv", "check_sdp_degree", "ROUTES"]
 
 #: The certificate routes of :func:`certify_ltv`.
 ROUTES = ("ode", "sdp", "lifted", "both")
-#: Below this fraction of the exact rate (or when it fails) the ODE route is followed by the
-#: lifted route, which holds where P(t) spans too many orders of magnitude for one smooth P(t).
+#: The lifted route runs first in the ``ode`` and ``both`` routes (it is cheap); when it proves at
+#: least this fraction of the exact rate, the ODE route (for its smooth P(t) and tighter kappa)
+#: gets one attempt with :data:`ODE_SIDE_BUDGET` sub-intervals instead of its fallback rates.
 TIGHT_FRACTION = 0.95
+#: Sub-interval budget of that one attempt (the battery's hardest proof needs 45,000).
+ODE_SIDE_BUDGET = 60_000
+#: Routes whose rates differ by less than this fraction count as tied (the smaller kappa wins).
+RATE_TIE = 1e-3
 
 def check_sdp_degree(sys: PeriodicSystem, degree: int) -> None:
     """Refuse a degree whose SDP would not fit in memory and time, before building it.
@@ -100,7 +105,7 @@ class LtvCertificate:
         The routes asked for: ``sdp``, ``ode``, ``lifted`` or ``both``.
     lifted : LiftedCertificate or None
         The lifted route's certificate (validated transition matrices and a periodic Lyapunov
-        sequence), when it ran: asked for, or after an ODE route below ``TIGHT_FRACTION``.
+        sequence), when it ran (every route but ``sdp``, for a stable trigonometric A(t)).
     """
 
     system: PeriodicSystem
@@ -141,9 +146,16 @@ class LtvCertificate:
 
     @property
     def proved_by(self) -> str | None:
-        """The route of ``certified_rate``: ``ode``, ``lifted`` or ``sdp`` (None if not certified)."""
+        """The route of ``certified_rate``: ``ode``, ``lifted`` or ``sdp`` (None if not certified).
+
+        The largest proved rate; among routes within ``RATE_TIE`` of it, the smallest kappa.
+        """
         rates = self._rates()
-        return max(rates, key=lambda r: rates[r][0]) if rates else None
+        if not rates:
+            return None
+        best = max(r for r, _ in rates.values())
+        near = [k for k, (r, _) in rates.items() if r >= best * (1 - RATE_TIE)]
+        return min(near, key=lambda k: math.inf if rates[k][1] is None else rates[k][1])
 
     @property
     def certified_rate(self) -> float | None:
@@ -220,13 +232,14 @@ def certify_ltv(system: Any, period: Any = None, B: Any = None, degree: int = DE
     iss : bool
         Also compute the ISS radii per unit disturbance along B.
     route : str
-        ``ode``: the periodic solution of the Lyapunov ODE, proved for every t
-        (:func:`~ebvs_cert.certify.lyapunov_ode.certify_lyapunov_ode`, tight by construction),
-        followed by the lifted route when it proves less than ``TIGHT_FRACTION`` of the exact
-        rate; ``lifted``: validated transition matrices and a periodic Lyapunov sequence
-        (:func:`~ebvs_cert.certify.lifted.certify_lifted`) alone; ``sdp``: the trigonometric
-        P(t) of degree ``degree`` by SDP; ``both`` (default): ``ode`` (and ``lifted`` when
-        needed) and ``sdp``.
+        ``lifted``: validated transition matrices and a periodic Lyapunov sequence
+        (:func:`~ebvs_cert.certify.lifted.certify_lifted`, cheap and tight even where P(t)
+        spans orders of magnitude); ``ode``: ``lifted``, then the periodic solution of the
+        Lyapunov ODE, proved for every t
+        (:func:`~ebvs_cert.certify.lyapunov_ode.certify_lyapunov_ode`: a smooth P(t) and a
+        tighter kappa; one attempt with :data:`ODE_SIDE_BUDGET` when ``lifted`` already proved
+        ``TIGHT_FRACTION`` of the exact rate); ``sdp``: the trigonometric P(t) of degree
+        ``degree`` by SDP; ``both`` (default): ``ode`` and ``sdp``.
 
     Returns
     -------
@@ -256,11 +269,17 @@ def certify_ltv(system: Any, period: Any = None, B: Any = None, degree: int = DE
     if sys_.trig is not None and route in ("sdp", "both"):
         check_sdp_degree(sys_, degree)
     fl = floquet(sys_)
-    ode = certify_lyapunov_ode(sys_, alpha=alpha, floquet_result=fl) if route in ("ode", "both") else None
     lifted = None
-    if route == "lifted" or (ode is not None and sys_.trig is not None and fl.stable
-                             and not (ode.certified and ode.alpha >= TIGHT_FRACTION * fl.rate)):
+    if route != "sdp" and sys_.trig is not None and fl.stable:
         lifted = certify_lifted(sys_, alpha=alpha, floquet_result=fl)
+    ode = None
+    if route in ("ode", "both"):
+        tight = lifted is not None and lifted.certified and lifted.alpha >= TIGHT_FRACTION * fl.rate
+        if tight and alpha is None:
+            ode = certify_lyapunov_ode(sys_, alpha=DEFAULT_FRACTION * fl.rate, floquet_result=fl,
+                                       max_subintervals=ODE_SIDE_BUDGET)
+        else:
+            ode = certify_lyapunov_ode(sys_, alpha=alpha, floquet_result=fl)
     t0 = time.perf_counter()
     cert: LyapunovCertificate | None = None
     rs: RateSearch | None = None

@@ -116,4 +116,14 @@ def test_pipeline_route_lifted_and_the_ode_route_kept_when_tight():
     assert res.certified and res.proved_by == "lifted" and res.lifted is not None
     assert res.to_dict()["lifted"]["certified"] is True
     res = certify_ltv("[[-0.5 + cos(t)]]", "2*pi", route="ode")
-    assert res.proved_by == "ode" and res.lifted is None  # 0.98 by the ODE route: no fallback needed
+    assert res.lifted is not None and res.lifted.certified and res.ode is not None and res.ode.certified
+    assert res.proved_by == "ode"  # both at 0.98: the smooth P(t) is reported, its tighter kappa with it
+    assert res.kappa == res.ode.kappa < res.lifted.kappa
+
+
+def test_pipeline_hard_system_proved_by_the_lifted_route():
+    sys, _ = random_trig(*HARD["random 3x3 seed 3"])
+    res = certify_ltv(sys, route="ode")
+    assert res.certified and res.proved_by == "lifted" and res.certified_rate >= 0.95 * res.floquet.rate
+    assert res.ode is not None and not res.ode.certified  # one attempt within the side budget
+    assert "lifted route: certified" in res.status and "ode route: not certified" in res.status
