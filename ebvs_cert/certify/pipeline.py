@@ -155,7 +155,11 @@ class LtvCertificate:
             return None
         best = max(r for r, _ in rates.values())
         near = [k for k, (r, _) in rates.items() if r >= best * (1 - RATE_TIE)]
-        return min(near, key=lambda k: math.inf if rates[k][1] is None else rates[k][1])
+        def kappa(route: str) -> float:
+            k = rates[route][1]
+            return math.inf if k is None else k
+
+        return min(near, key=kappa)
 
     @property
     def certified_rate(self) -> float | None:
