@@ -363,9 +363,20 @@ def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int
         if refine and phases > 1:
             worst = min(grid, key=lambda p: results[p][0].rate)
             lo, hi = worst - dt / phases, worst + dt / phases
-            ph = _golden_min(lambda p: loop.analyse(p % dt).rate, lo, hi, REFINE_STEPS) % dt
+            zw = results[worst][0].z
+            seen: dict[float, SampledOrbit] = {}
+
+            def rate_at(p: float) -> float:
+                # warm start from the worst grid phase's orbit, at the instant nearest t_0 = p
+                # (a phase below 0 or from dt on wraps: its first instant is one window off)
+                q = p % dt
+                seen[q] = loop.analyse(q, z0=zw[0 if 0 <= p < dt else (1 if p < 0 else -1)].copy())
+                return seen[q].rate
+
+            ph = _golden_min(rate_at, lo, hi, REFINE_STEPS) % dt
             if ph not in results:
-                results[ph] = _sampled_case(loop, ph, False)
+                orb = seen[ph] if ph in seen else loop.analyse(ph)
+                results[ph] = (orb, max_discrete_rate(list(orb.A), dt, orb.rate), None)
     except CertificationError as exc:  # a phase without a periodic orbit the model covers
         done = ", ".join(f"{p * 1e3:.3f}" for p in sorted(results)) or "none"
         return LoopCertificate("sampled", math.nan, False, None, None, f"not certified: {exc}",
