@@ -49,6 +49,9 @@ TIGHT_FRACTION = 0.95
 ODE_SIDE_BUDGET = 60_000
 #: Routes whose rates differ by less than this fraction count as tied (the smaller kappa wins).
 RATE_TIE = 1e-3
+#: The ``both`` route runs the SDP up to this many states (beyond, its SDP takes minutes while the
+#: lifted and ODE routes take seconds); ``route="sdp"`` runs it at any size the machine fits.
+BOTH_SDP_MAX_STATES = 4
 
 def check_sdp_degree(sys: PeriodicSystem, degree: int) -> None:
     """Refuse a degree whose SDP would not fit in memory and time, before building it.
@@ -243,7 +246,8 @@ def certify_ltv(system: Any, period: Any = None, B: Any = None, degree: int = DE
         (:func:`~ebvs_cert.certify.lyapunov_ode.certify_lyapunov_ode`: a smooth P(t) and a
         tighter kappa; one attempt with :data:`ODE_SIDE_BUDGET` when ``lifted`` already proved
         ``TIGHT_FRACTION`` of the exact rate); ``sdp``: the trigonometric P(t) of degree
-        ``degree`` by SDP; ``both`` (default): ``ode`` and ``sdp``.
+        ``degree`` by SDP; ``both`` (default): ``ode`` and ``sdp`` (the SDP up to
+        ``BOTH_SDP_MAX_STATES`` states).
 
     Returns
     -------
@@ -270,7 +274,8 @@ def certify_ltv(system: Any, period: Any = None, B: Any = None, degree: int = DE
         raise CertificationError(f"alpha must be finite, got {alpha}")
     if route not in ROUTES:
         raise CertificationError(f"route must be one of {ROUTES}, got {route!r}")
-    if sys_.trig is not None and route in ("sdp", "both"):
+    skip_sdp = route == "both" and sys_.n > BOTH_SDP_MAX_STATES
+    if sys_.trig is not None and (route == "sdp" or (route == "both" and not skip_sdp)):
         check_sdp_degree(sys_, degree)
     fl = floquet(sys_)
     lifted = None
@@ -289,6 +294,9 @@ def certify_ltv(system: Any, period: Any = None, B: Any = None, degree: int = DE
     rs: RateSearch | None = None
     if route in ("ode", "lifted"):
         status = ""
+    elif skip_sdp and sys_.trig is not None:
+        status = (f"skipped: {sys_.n} states (the degree-{degree} SDP takes minutes beyond "
+                  f"{BOTH_SDP_MAX_STATES} states; route 'sdp' runs it)")
     elif sys_.trig is None:
         status = (f"{fl.status}; A(t) is not a trigonometric polynomial in t, so only Floquet "
                   "analysis is available")

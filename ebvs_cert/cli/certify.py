@@ -17,7 +17,7 @@ import numpy as np
 from ..certify.ltv import PeriodicSystem
 from ..certify.maps import plot_stability_map, stability_map
 from ..certify.orbit import certify_setup, orbit_system
-from ..certify.pipeline import certify_ltv, check_sdp_degree
+from ..certify.pipeline import BOTH_SDP_MAX_STATES, certify_ltv, check_sdp_degree
 from ..certify.roa import certify_region
 from ..certify.robust import box_certificate, sampled_region_of_attraction
 from ..exceptions import CertificationError
@@ -162,7 +162,7 @@ def cmd_certify_ltv(args: argparse.Namespace) -> int:
     """
     system = PeriodicSystem.from_sympy(args.matrix, args.period, B=args.b)
     route = getattr(args, "route", "both")
-    if system.trig is not None and route in ("sdp", "both"):
+    if system.trig is not None and (route == "sdp" or (route == "both" and system.n <= BOTH_SDP_MAX_STATES)):
         check_sdp_degree(system, args.degree)  # before anything runs
     steps = {"ode": "Lyapunov ODE", "sdp": f"SDP of degree {args.degree}", "lifted": "lifted system",
              "both": f"Lyapunov ODE, SDP of degree {args.degree}"}[route]

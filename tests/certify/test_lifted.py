@@ -127,3 +127,10 @@ def test_pipeline_hard_system_proved_by_the_lifted_route():
     assert res.certified and res.proved_by == "lifted" and res.certified_rate >= 0.95 * res.floquet.rate
     assert res.ode is not None and not res.ode.certified  # one attempt within the side budget
     assert "lifted route: certified" in res.status and "ode route: not certified" in res.status
+
+
+def test_default_route_on_six_states_skips_the_sdp_and_certifies():
+    sys, _ = BATTERY["random 6x6 seed 7"]
+    res = certify_ltv(sys)  # route "both"
+    assert res.certified and res.certified_rate >= 0.95 * res.floquet.rate
+    assert res.certificate is None and "sdp route: skipped: 6 states" in res.status
