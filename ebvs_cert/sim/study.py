@@ -41,6 +41,7 @@ from .motion import (
     protocol_motion,
     random_oscillation,
 )
+from .result_cache import cached_result
 
 __all__ = ["Motion", "PhaseMotion", "random_oscillation", "protocol_motion", "StudyResult", "estimator_study",
            "calibrate_alphas", "table1_grid", "table1_study", "Table1Trial", "TABLE1_TRIALS",
@@ -379,9 +380,14 @@ def _calibrate(setup: Setup, dvs: DvsParams, duration: float, median: int, seed:
     return _fit(counts[:, 0], truth[:, 0], median)[0], _fit(counts[:, 1], truth[:, 1], median)[0]
 
 
-#: The same open-loop calibration (setup, camera, run) is done once per process: every
-#: simulation without given constants asks for it.
-_calibrate_cached = functools.lru_cache(maxsize=16)(_calibrate)
+@functools.lru_cache(maxsize=16)
+def _calibrate_cached(setup: Setup, dvs: DvsParams, duration: float, median: int, seed: int) -> tuple[float, float]:
+    """The same open-loop calibration (setup, camera, run) once per process, and on disk across
+    processes (:func:`~.result_cache.cached_result`): every simulation without given constants asks for it."""
+    key = {"setup": setup.to_dict(), "dvs": dataclasses.asdict(dvs), "duration": duration, "median": median,
+           "seed": seed}
+    aq, al = cached_result("calibration", key, lambda: list(_calibrate(setup, dvs, duration, median, seed)))
+    return float(aq), float(al)
 
 
 def table1_grid(setup: Setup | None = None, duration: float = 20.0, seed: int = 0,
