@@ -40,7 +40,7 @@ import numpy as np
 from ..exceptions import CertificationError, ConfigError
 from ..model.estimator import estimator_bounds
 from ..model.profile import MotionEnvelope
-from ..setup import Setup
+from ..setup import Plant, Setup
 from .discrete import DiscreteCertificate, max_discrete_rate
 from .hybrid import PlantLoop
 from .peak_sums import peak_sums
@@ -309,7 +309,8 @@ def _golden_min(f: Any, lo: float, hi: float, steps: int) -> float:
 
 
 def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int | None = None, refine: bool = True,
-                         iss: bool = True, progress: Any = None, error_bound: str = "setup") -> LoopCertificate:
+                         iss: bool = True, progress: Any = None, error_bound: str = "setup",
+                         law_plant: Plant | None = None) -> LoopCertificate:
     """Exact rate and certificate of the sampled loop, over the phase of the window grid.
 
     Parameters
@@ -330,6 +331,10 @@ def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int
         The per-window error bound of the radii: ``setup`` (``setup.iss``'s eps_q, eps_l, e.g.
         measured by ``calibrate``) or ``theorem1`` (Theorem 1 over the orbit's envelope plus the
         count quantisation, :func:`window_error_bounds`).
+    law_plant : Plant, optional
+        The constants law (8) is built with when they differ from the plant's (a plant-parameter
+        error: ``setup.plant`` is the true plant, whose motion also sets Theorem 1's envelope);
+        None (default): the law uses ``setup.plant``.
 
     Returns
     -------
@@ -343,7 +348,7 @@ def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int
     if error_bound not in ERROR_BOUNDS:
         raise ConfigError(f"error_bound must be one of {ERROR_BOUNDS}, got {error_bound!r}")
     t0 = time.perf_counter()
-    loop = SampledLoop(setup, median=setup.control.median if median is None else median)
+    loop = SampledLoop(setup, median=setup.control.median if median is None else median, law_plant=law_plant)
     try:
         _ = loop.steps
     except CertificationError as exc:  # dt does not divide the period: no periodic system to certify

@@ -265,9 +265,21 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("design", help="design a, omega, K, dt, median and switch under the [limits] of the setup, "
                        "every candidate certified (sampled model)")
     _common(s)
-    s.add_argument("--objective", choices=("radius", "rate"), default="radius",
+    s.add_argument("--objective", choices=("radius", "rate", "robust"), default="radius",
                    help="radius (default): smallest certified ISS radius / a with rate >= alpha_min; "
-                        "rate: largest certified rate within the limits")
+                        "rate: largest certified rate within the limits; robust: smallest largest radius / a "
+                        "over the plants at the corners and centre of --plant-box (each checked, rate >= "
+                        "alpha_min at each)")
+    s.add_argument("--plant-box", type=_float(nonnegative=True), nargs="+", default=None, metavar="E",
+                   action=_between_nargs(1, 3, "E or E1 E2 E3"),
+                   help="with --objective robust: relative errors on p1, p2, p3 (one for all three, or three; "
+                        "forward and backward scaled alike; default 0.1)")
+    s.add_argument("--sensitivity", action="store_true",
+                   help="also the certified radius / a and rate against each design variable and each plant "
+                        "constant (report.json 'sensitivity', sensitivity.png; 22 more certificates: 40 s on the paper's "
+                        "loop, 3 min with a 2 ms window)")
+    s.add_argument("--plant-error", type=_float(nonnegative=True), default=0.02, metavar="E",
+                   help="with --sensitivity: relative error on each plant constant, one at a time (default 0.02)")
     for field, flag in LIMIT_FLAGS.items():
         s.add_argument(flag, dest=field, type=_float(), default=None, metavar="X",
                        help=f"{LIMIT_HELP[field]} (overrides [limits] {field})")

@@ -35,7 +35,7 @@ from ..certify.loop_models import ENVELOPE_MARGIN, RUNNING_PHASE, certify_sample
 from ..certify.sampled import SampledLoop, SampledOrbit
 from ..exceptions import CertificationError, ProfileError
 from ..model.estimator import XDOT, X, estimate_target
-from ..setup import Kernel, Pattern, Setup, U
+from ..setup import Kernel, Pattern, Plant, Setup, U
 
 __all__ = ["Candidate", "Evaluation", "evaluate", "default_x_max", "dead_zone", "pattern_problem", "LIMIT_NAMES"]
 
@@ -256,17 +256,19 @@ def _orbit_acceleration(setup: Setup, orb: SampledOrbit) -> np.ndarray:
     return np.where(v > 0, -pl.p1_fwd * v + pl.p2_fwd * u - pl.p3_fwd, -pl.p1_bwd * v + pl.p2_bwd * u - pl.p3_bwd)
 
 
-def _feedback_worst(setup: Setup, orb: SampledOrbit, eps_q: float, eps_l: float, r: float) -> float:
+def _feedback_worst(setup: Setup, orb: SampledOrbit, eps_q: float, eps_l: float, r: float,
+                    law: Plant | None = None) -> float:
     """Worst extra |u| from the feedback: estimates off by the errors, state off by r inside the tube."""
     x, v = np.abs(orb.z[:, 0]), np.abs(orb.z[:, 1])
     h = x * v
     dh = (x + v) * r + r * r
     extra = (h + eps_q + dh) * (v + eps_l + r) - h * v
-    p2 = min(setup.plant.p2_fwd, setup.plant.p2_bwd)
+    lp = setup.plant if law is None else law  # the law divides its feedback by its own p2
+    p2 = min(lp.p2_fwd, lp.p2_bwd)
     return float(np.max(np.abs(orb.u) + setup.control.K * extra / p2))
 
 
-def evaluate(setup: Setup, iss: bool = True, phases: int = 1) -> Evaluation:
+def evaluate(setup: Setup, iss: bool = True, phases: int = 1, law_plant: Plant | None = None) -> Evaluation:
     """Certify one candidate's sampled loop and measure what its limits bound.
 
     Parameters
@@ -280,6 +282,9 @@ def evaluate(setup: Setup, iss: bool = True, phases: int = 1) -> Evaluation:
         Phases of the window grid certified (1: the running phase only, what the search
         screens with; more: equally spaced phases and the refined worst, as ``certify`` does,
         the radius at the worst phase).
+    law_plant : Plant, optional
+        The plant constants law (8) is built with, when the true plant (``setup.plant``) differs
+        from them (a plant-parameter error); None: the law uses ``setup.plant``.
 
     Returns
     -------
@@ -296,12 +301,13 @@ def evaluate(setup: Setup, iss: bool = True, phases: int = 1) -> Evaluation:
         return Evaluation(cand, False, nan, None, None, None, None, None, nan, nan, nan, nan, nan, nan, nan,
                           nan, (("pattern", nan, nan),), f"not certified: {problem}")
     try:
-        loop = SampledLoop(setup)
+        loop = SampledLoop(setup, median=setup.control.median, law_plant=law_plant)
         orb = loop.analyse(RUNNING_PHASE)
         try:
-            cert = certify_sampled_loop(setup, phases=phases, refine=phases > 1, iss=iss, error_bound="theorem1")
+            cert = certify_sampled_loop(setup, phases=phases, refine=phases > 1, iss=iss, error_bound="theorem1",
+                                        law_plant=law_plant)
         except ProfileError as exc:  # the error bound's envelope leaves a pattern: no radius
-            cert = certify_sampled_loop(setup, phases=phases, refine=phases > 1, iss=False)
+            cert = certify_sampled_loop(setup, phases=phases, refine=phases > 1, iss=False, law_plant=law_plant)
             pattern_note = (f"no radius: {exc}",)
     except (CertificationError, ProfileError) as exc:
         return Evaluation(cand, False, nan, None, None, None, None, None, nan, nan, nan, nan, nan, nan, nan,
@@ -314,7 +320,8 @@ def evaluate(setup: Setup, iss: bool = True, phases: int = 1) -> Evaluation:
         eps_q, eps_l = float(bound["eps_q"]), float(bound["eps_l"])
         approx_q, approx_l = bound.get("approx_q"), bound.get("approx_l")
     peak_orbit = float(np.max(np.abs(orb.u)))
-    peak = _feedback_worst(setup, orb, eps_q or 0.0, eps_l or 0.0, radius or 0.0) if iss else peak_orbit
+    peak = (_feedback_worst(setup, orb, eps_q or 0.0, eps_l or 0.0, radius or 0.0, law_plant) if iss
+            else peak_orbit)
     x_ext = float(np.max(np.abs(x))) + (radius_pos or 0.0)
     v_peak, a_peak = float(np.max(np.abs(v))), float(np.max(np.abs(_orbit_acceleration(setup, orb))))
     try:

@@ -22,6 +22,7 @@ from ..sim import SimConfig, simulate
 from ..sim.dvs import DvsParams
 from .evaluate import Evaluation
 from .search import DesignResult
+from .sensitivity import Sensitivity, plot_sensitivity
 
 __all__ = ["validate_design", "write_design", "comparison_rows", "plot_design", "VALIDATION_SEEDS"]
 
@@ -109,7 +110,16 @@ def comparison_rows(result: DesignResult) -> list[dict[str, Any]]:
                 "dead zone / a": ev.dead_zone_fraction,
                 "limits broken": ", ".join(v[0] for v in ev.violations) or "none"}
     d, b = row(result.best), row(result.baseline)
-    return [{"quantity": k, "design": d.get(k), "baseline": b.get(k)} for k in b]
+    rows = [{"quantity": k, "design": d.get(k), "baseline": b.get(k)} for k in b]
+    if result.robust is not None or result.baseline_robust is not None:
+        rc, bc = result.robust, result.baseline_robust
+        rows += [{"quantity": "plant box: largest radius / a", "design": None if rc is None else rc.worst_radius_rel,
+                  "baseline": None if bc is None else bc.worst_radius_rel},
+                 {"quantity": "plant box: smallest rate [1/s]", "design": None if rc is None else rc.worst_rate,
+                  "baseline": None if bc is None else bc.worst_rate},
+                 {"quantity": "plant box: holds (corners, centre)", "design": None if rc is None else rc.holds,
+                  "baseline": None if bc is None else bc.holds}]
+    return rows
 
 
 def plot_design(result: DesignResult, path: str | Path) -> Path:
@@ -185,7 +195,7 @@ def _json_default(o: Any) -> Any:
 
 
 def write_design(result: DesignResult, out_dir: str | Path, codegen: bool = False,
-                 validation: dict[str, Any] | None = None) -> dict[str, str]:
+                 validation: dict[str, Any] | None = None, sensitivity: Sensitivity | None = None) -> dict[str, str]:
     """Write ``design.toml``, ``report.json``, ``design.png`` and, with ``codegen``, the C controller.
 
     Parameters
@@ -198,11 +208,14 @@ def write_design(result: DesignResult, out_dir: str | Path, codegen: bool = Fals
         Also generate the controller of the design (``DIR/controller/``).
     validation : dict, optional
         :func:`validate_design`'s result, stored in the report.
+    sensitivity : Sensitivity, optional
+        :func:`~ebvs_cert.design.sensitivity.sensitivity` of the design: stored in the report
+        (``sensitivity``) and drawn in ``sensitivity.png``.
 
     Returns
     -------
     dict of str to str
-        What was written: ``report``, ``setup``, ``figure``, ``controller``.
+        What was written: ``report``, ``setup``, ``figure``, ``controller``, ``sensitivity_figure``.
 
     Raises
     ------
@@ -220,7 +233,10 @@ def write_design(result: DesignResult, out_dir: str | Path, codegen: bool = Fals
         if codegen:
             files["controller"] = str(generate(out / "controller", result.setup).c_file)
     files["figure"] = str(plot_design(result, out / "design.png"))
+    if sensitivity is not None:
+        files["sensitivity_figure"] = str(plot_sensitivity(sensitivity, out / "sensitivity.png"))
     report = {**result.to_dict(), "comparison": comparison_rows(result), "validation": validation,
+              "sensitivity": None if sensitivity is None else sensitivity.to_dict(),
               "readback": (f"ebvs-cert certify --config {out / 'design.toml'} --error-bound theorem1"
                            if result.setup is not None else None)}
     (out / "report.json").write_text(json.dumps(report, indent=2, default=_json_default))

@@ -31,11 +31,13 @@ from ..exceptions import ConfigError
 from ..executor import map_tasks, open_executor
 from ..setup import SWITCHES, Setup, setup_to_toml
 from .evaluate import LIMIT_NAMES, Candidate, Evaluation, dead_zone, default_x_max, evaluate, pattern_problem
+from .sensitivity import PlantBox, RobustCheck, robust_check, screen_box
 
 __all__ = ["DesignSpace", "DesignResult", "design", "OBJECTIVES", "NICE_DT", "SCREEN_PHASES"]
 
-#: What the design optimises: the certified radius over a (subject to the rate limit), or the rate.
-OBJECTIVES = ("radius", "rate")
+#: What the design optimises: the certified radius over a (subject to the rate limit), the rate, or the
+#: largest radius over a among the plants of a parameter box (checked at its corners and centre).
+OBJECTIVES = ("radius", "rate", "robust")
 #: Phases of the window grid each candidate of the search is certified at (and the refined worst): a
 #: candidate that holds only at phase 0 (a window instant clear of a reversal's stuck interval by
 #: luck) is dropped early; the readback then certifies the best over DEFAULT_PHASES and the refined worst.
@@ -66,12 +68,17 @@ class DesignSpace:
     verify: int = 6
     """Best candidates certified over the window grid's phases (as ``certify`` reads the design back), in
     order, until one holds."""
+    box_phases: int = DEFAULT_PHASES
+    """Objective ``robust``: phases of the window grid each plant of the box is certified at (and the refined
+    worst when > 1)."""
 
     def __post_init__(self) -> None:
         for name in ("period", "K") + (("a",) if self.a is not None else ()):
             lo, hi = getattr(self, name)
             if not (0 < lo <= hi and math.isfinite(hi)):
                 raise ConfigError(f"DesignSpace.{name} must be an increasing positive range, got {(lo, hi)}")
+        if self.box_phases < 1:
+            raise ConfigError(f"DesignSpace.box_phases must be >= 1, got {self.box_phases}")
         if self.grid < 1 or self.rounds < 0:
             raise ConfigError(f"DesignSpace.grid must be >= 1 and rounds >= 0, got {self.grid}, {self.rounds}")
 
@@ -98,6 +105,10 @@ class DesignResult:
     """The limit that makes the problem infeasible, None when feasible."""
     seconds: dict[str, float] = field(default_factory=dict)
     """Time of each stage [s]."""
+    robust: RobustCheck | None = None
+    """Objective ``robust``: the chosen design's check over the plant box (None otherwise)."""
+    baseline_robust: RobustCheck | None = None
+    """Objective ``robust``: the baseline's check over the same box, for comparison."""
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (the report's JSON).
@@ -110,7 +121,9 @@ class DesignResult:
                 "binding": self.binding, "best": None if self.best is None else self.best.to_dict(),
                 "baseline": self.baseline.to_dict(), "evaluated": len(self.evaluations),
                 "evaluations": [e.to_dict() for e in self.evaluations], "seconds": self.seconds,
-                "design_toml": None if self.setup is None else setup_to_toml(self.setup)}
+                "design_toml": None if self.setup is None else setup_to_toml(self.setup),
+                "robust": None if self.robust is None else self.robust.to_dict(),
+                "baseline_robust": None if self.baseline_robust is None else self.baseline_robust.to_dict()}
 
 
 def _task(item: tuple[Setup, int]) -> Evaluation:
@@ -126,7 +139,7 @@ def _score(ev: Evaluation, objective: str) -> float:
     """Smaller is better; inf when infeasible."""
     if not ev.feasible:
         return math.inf
-    return ev.radius_rel if objective == "radius" else -float(ev.certified_rate or 0.0)
+    return -float(ev.certified_rate or 0.0) if objective == "rate" else ev.radius_rel
 
 
 def _snap(cand: Candidate, period: float) -> Candidate:
@@ -185,7 +198,8 @@ def _binding(evals: list[Evaluation]) -> tuple[str, str]:
 
 
 def design(setup: Setup, objective: str = "radius", space: DesignSpace | None = None, executor: Any = None,
-           progress: Callable[[str], None] | None = None, store: Any = None) -> DesignResult:
+           progress: Callable[[str], None] | None = None, store: Any = None,
+           box: PlantBox | None = None) -> DesignResult:
     """Choose a, omega, K, dt, median and switch under ``setup.limits``, every candidate certified.
 
     Parameters
@@ -196,7 +210,10 @@ def design(setup: Setup, objective: str = "radius", space: DesignSpace | None = 
     objective : str
         ``radius``: the smallest certified ISS radius over a (``sampled`` model, Theorem 1's error
         bound over each candidate's envelope), subject to the certified rate >= ``limits.alpha_min``;
-        ``rate``: the largest certified rate within the limits.
+        ``rate``: the largest certified rate within the limits; ``robust``: among the best candidates of
+        the ``radius`` search that hold over the window grid's phases, the smallest largest radius over a
+        among the plants at the corners and centre of ``box`` (law (8)'s constants nominal), each
+        certified with rate >= ``limits.alpha_min`` (checked at those plants, not proved between them).
     space : DesignSpace, optional
         Ranges and effort; :class:`DesignSpace` defaults.
     executor : optional
@@ -206,6 +223,8 @@ def design(setup: Setup, objective: str = "radius", space: DesignSpace | None = 
         Called with one line of text after each stage and batch.
     store : str or Path, optional
         Directory of finished evaluations: a rerun with the same inputs resumes from it.
+    box : PlantBox, optional
+        Objective ``robust``: the relative errors on p1, p2, p3 (default +-10 % each).
 
     Returns
     -------
@@ -220,11 +239,11 @@ def design(setup: Setup, objective: str = "radius", space: DesignSpace | None = 
     if objective not in OBJECTIVES:
         raise ConfigError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
     with open_executor(executor) as runner:  # one pool or cluster for every stage
-        return _design(setup, objective, space or DesignSpace(), runner, progress, store)
+        return _design(setup, objective, space or DesignSpace(), runner, progress, store, box or PlantBox())
 
 
 def _design(setup: Setup, objective: str, space: DesignSpace, executor: Any,
-            progress: Callable[[str], None] | None, store: Any) -> DesignResult:
+            progress: Callable[[str], None] | None, store: Any, box: PlantBox) -> DesignResult:
     say = progress or (lambda _msg: None)
     sec: dict[str, float] = {}
     evals: list[Evaluation] = []
@@ -294,7 +313,18 @@ def _design(setup: Setup, objective: str, space: DesignSpace, executor: Any,
         return DesignResult(False, objective, None, None, baseline, tuple(evals), why, name, sec)
     # the readback: the best candidates over the grid's phases, as `certify` checks them
     t0 = time.perf_counter()
-    ranked = sorted((e for e in evals if e.feasible), key=lambda e: _score(e, objective))[:max(space.verify, 1)]
+    ranked = sorted((e for e in evals if e.feasible), key=lambda e: _score(e, objective))
+    if objective == "robust":  # first the candidates whose rate holds at the box's corners (a quick look)
+        ranked, fail = _screen(setup, ranked, max(space.verify, 1), box, executor, store, say)
+        sec["box screen"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        if not ranked:
+            why = (f"robust: no candidate of the search holds at the {len(box.plants(setup.plant)) - 1} corners of the "
+                   f"box +-({box.p1:g}, {box.p2:g}, {box.p3:g}) on (p1, p2, p3) (rate certificate at the running "
+                   f"phase); the best by nominal radius: {fail[1] if fail else 'none feasible'}")
+            return DesignResult(False, objective, None, None, baseline, tuple(evals), why,
+                                fail[0] if fail else "robust", sec)
+    ranked = ranked[:max(space.verify, 1)]
     cands = list(dict.fromkeys(e.candidate for e in [*ranked, baseline]))  # the baseline may rank among the best
     items = [(c.apply(setup), DEFAULT_PHASES) for c in cands]
     done = dict(zip(cands, map_tasks(_task, items, executor=executor, store=store, key=_task_key,
@@ -307,6 +337,8 @@ def _design(setup: Setup, objective: str, space: DesignSpace, executor: Any,
         why = (f"none of the {len(ranked)} best candidates holds at every phase of the window grid (e.g. "
                f"{first.status}; limits broken: {', '.join(v[0] for v in first.violations) or 'none'})")
         return DesignResult(False, objective, None, None, baseline, tuple(evals), why, "phases", sec)
+    if objective == "robust":
+        return _robust(setup, held, baseline, evals, box, space.box_phases, executor, store, say, sec)
     best = min(held, key=lambda e: _score(e, objective))
     chosen = best.candidate.apply(setup)
     if objective == "radius":
@@ -317,3 +349,48 @@ def _design(setup: Setup, objective: str, space: DesignSpace, executor: Any,
         why = (f"largest certified rate, {best.certified_rate:.4g}/s, among {len(evals)} candidates within the "
                f"limits (the baseline's: {baseline.certified_rate or 0.0:.4g}/s)")
     return DesignResult(True, objective, best, chosen, baseline, tuple(evals), why, None, sec)
+
+
+def _screen(setup: Setup, ranked: list[Evaluation], want: int, box: PlantBox, executor: Any, store: Any,
+            say: Callable[[str], None]) -> tuple[list[Evaluation], tuple[str, str] | None]:
+    """The ranked candidates whose rate holds at the box's corners, in order, screened in batches until ``want``."""
+    kept: list[Evaluation] = []
+    first: tuple[str, str] | None = None
+    for i in range(0, len(ranked), want):
+        batch = ranked[i:i + want]
+        res = screen_box([e.candidate.apply(setup) for e in batch], box, executor, store, say)
+        kept += [e for e, bad in zip(batch, res) if bad is None]
+        first = first or next((bad for bad in res if bad is not None), None)
+        if len(kept) >= want:
+            break
+    return kept, first
+
+
+def _robust(setup: Setup, held: list[Evaluation], baseline: Evaluation, evals: list[Evaluation], box: PlantBox,
+            phases: int, executor: Any, store: Any, say: Callable[[str], None], sec: dict[str, float]) -> DesignResult:
+    """Objective ``robust``: the held candidates checked over the plant box, the smallest worst radius chosen."""
+    t0 = time.perf_counter()
+    checks = []
+    for i, e in enumerate(held):
+        checks.append(robust_check(e.candidate.apply(setup), box, phases, executor, store, centre=e,
+                                   progress=lambda m, i=i: say(f"candidate {i + 1}/{len(held)}, {m}")))
+    base_rc = (robust_check(setup, box, phases, executor, store, centre=baseline,
+                            progress=lambda m: say(f"baseline, {m}")) if baseline.certified else None)
+    sec["robust"] = time.perf_counter() - t0
+    ok = [(e, rc) for e, rc in zip(held, checks) if rc.holds]
+    n_pl = len(box.plants(setup.plant))
+    if not ok:
+        name, why = checks[0].failure() or ("robust", "no candidate holds over the box")
+        why = (f"robust: none of the {len(held)} best candidates holds at the {n_pl - 1} corners and the centre of "
+               f"the box +-({box.p1:g}, {box.p2:g}, {box.p3:g}) on (p1, p2, p3); the best by nominal radius: {why}")
+        return DesignResult(False, "robust", None, None, baseline, tuple(evals), why, name, sec, None, base_rc)
+    best, rc = min(ok, key=lambda t: t[1].worst_radius_rel)
+    base_txt = ("not certified" if base_rc is None else
+                f"{base_rc.worst_radius_rel:.4g}" + ("" if base_rc.holds else " (does not hold over the box)"))
+    why = (f"smallest largest certified radius over a among the plants at the {n_pl - 1} corners and centre of "
+           f"the box +-({box.p1:g}, {box.p2:g}, {box.p3:g}) on (p1, p2, p3), {rc.worst_radius_rel:.4g} (nominal "
+           f"{best.radius_rel:.4g}), rate >= {setup.limits.alpha_min:g}/s at each (worst {rc.worst_rate:.4g}/s); "
+           f"{len(ok)} of {len(held)} candidates hold there; checked at those plants, not proved between them "
+           f"(the baseline's largest radius over a there: {base_txt})")
+    return DesignResult(True, "robust", best, best.candidate.apply(setup), baseline, tuple(evals), why, None, sec,
+                        rc, base_rc)
