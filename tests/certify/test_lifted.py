@@ -29,10 +29,9 @@ def scipy_steps(sys, N):
     h = sys.period / N
     n = sys.n
     starts = h * np.arange(N)
-    w = 2 * math.pi / sys.period
 
     def rhs(s, y):
-        A = sys.trig(w * (starts + s))  # (N, n, n)
+        A = np.stack([sys.A(tt) for tt in starts + s])  # the system's own A(t), not its Fourier form
         return np.einsum("kij,kjl->kil", A, y.reshape(N, n, n)).ravel()
 
     y0 = np.broadcast_to(np.eye(n), (N, n, n)).ravel()
