@@ -164,8 +164,9 @@ def cmd_certify_ltv(args: argparse.Namespace) -> int:
     route = getattr(args, "route", "both")
     if system.trig is not None and (route == "sdp" or (route == "both" and system.n <= BOTH_SDP_MAX_STATES)):
         check_sdp_degree(system, args.degree)  # before anything runs
-    steps = {"ode": "Lyapunov ODE", "sdp": f"SDP of degree {args.degree}", "lifted": "lifted system",
-             "both": f"Lyapunov ODE, SDP of degree {args.degree}"}[route]
+    sdp = f", SDP of degree {args.degree}" if system.n <= BOTH_SDP_MAX_STATES else ""
+    steps = {"ode": "lifted system, Lyapunov ODE", "sdp": f"SDP of degree {args.degree}", "lifted": "lifted system",
+             "both": f"lifted system, Lyapunov ODE{sdp}"}[route]
     with progress(f"certify-ltv: Floquet, {steps}" + (", ISS gains" if args.iss else ""), enabled=not args.json):
         res = certify_ltv(system, degree=args.degree, alpha=args.alpha, iss=args.iss, route=route)
     out = res.to_dict()
