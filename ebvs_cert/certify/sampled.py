@@ -44,7 +44,6 @@ from .sampled_kernel import (
     TIE_L,
     TIE_Q,
     ZERO_VELOCITY,
-    law_and_gradient,
     period_map,
 )
 
@@ -257,16 +256,13 @@ class SampledLoop:
         st, c, pl = self.setup, self.setup.control, self.setup.plant
         pf = np.array([pl.p1_fwd, pl.p2_fwd, pl.p3_fwd])
         pb = np.array([pl.p1_bwd, pl.p2_bwd, pl.p3_bwd])
-        args = (float(phase), np.asarray(z, float), self.steps, c.dt, self.median, pf, pb, st.orbit.a,
-                st.orbit.omega, c.K, pl.beta, c.switch == "reference", self.sharp_law,
-                -1.0 if c.u_max is None else c.u_max, TIE_TOL, HIGH_GAIN)
-        if self.law_plant is None:
-            zN, zs, As, Bs, us, flags, sel = period_map(*args)
-        else:
-            lp = self.law_plant
-            zN, zs, As, Bs, us, flags, sel = _split_period_map(
-                self._flow, *args[:10], lp.beta, *args[11:], np.array([lp.p1_fwd, lp.p2_fwd, lp.p3_fwd]),
-                np.array([lp.p1_bwd, lp.p2_bwd, lp.p3_bwd]))
+        lp = self._law_setup.plant  # the law's constants: the plant's, or law_plant's
+        lf = np.array([lp.p1_fwd, lp.p2_fwd, lp.p3_fwd])
+        lb = np.array([lp.p1_bwd, lp.p2_bwd, lp.p3_bwd])
+        zN, zs, As, Bs, us, flags, sel = period_map(
+            float(phase), np.asarray(z, float), self.steps, c.dt, self.median, pf, pb, st.orbit.a, st.orbit.omega,
+            c.K, lp.beta, c.switch == "reference", self.sharp_law, -1.0 if c.u_max is None else c.u_max, TIE_TOL,
+            HIGH_GAIN, lf, lb)
         t = phase + c.dt * np.arange(len(flags))
         bad = np.flatnonzero(flags & ZERO_VELOCITY)
         if bad.size:
@@ -356,75 +352,3 @@ class SampledLoop:
         t = phase + dt * np.arange(self.steps)
         return SampledOrbit(phase, t, zs, us, As, Bs, mult, rate, float(np.max(np.abs(zN - z))),
                             tuple(dict.fromkeys(notes)), sel)
-
-
-def _median_of(w: list[float], m: int, tie_tol: float) -> tuple[int, bool]:
-    """Index of the median of w[:m] in a stable sort, and whether two sorted values tie (as the kernel)."""
-    order = sorted(range(m), key=w.__getitem__)
-    scale = max(1e-12, max(abs(v) for v in w))
-    return order[m // 2], any(w[order[j + 1]] - w[order[j]] <= tie_tol * scale for j in range(m - 1))
-
-
-def _split_period_map(flow, phase, z0, steps, dt, m, pf, pb, a, w, K, beta, on_reference, sharp, u_max, tie_tol,
-                      high_gain, lf, lb):
-    """:func:`~ebvs_cert.certify.sampled_kernel.period_map` with the law's constants (lf, lb) apart from the
-    plant's (pf, pb, in ``flow``, a :class:`~ebvs_cert.model.loop.WindowFlow`): the same window step, in
-    Python (about 40x slower than the compiled map: some 20 ms a period on the paper's loop)."""
-    n = m + 2
-    zs, As, Bs = np.empty((steps, n)), np.zeros((steps, n, n)), np.zeros((steps, n, 2))
-    us, flags, sel = np.empty(steps), np.zeros(steps, np.int64), np.zeros((steps, 2), np.int64)
-    z = [float(v) for v in z0]
-    lf0, lf1, lf2 = (float(v) for v in lf)
-    lb0, lb1, lb2 = (float(v) for v in lb)
-    for k in range(steps):
-        t = phase + k * dt
-        zs[k] = z
-        xs = [z[0]] + z[2:2 + m]
-        q = [(xs[j] * xs[j] - xs[j + 1] * xs[j + 1]) / (2 * dt) for j in range(m)]
-        ell = [(xs[j] - xs[j + 1]) / dt for j in range(m)]
-        iq, tq = _median_of(q, m, tie_tol)
-        il, tl = _median_of(ell, m, tie_tol)
-        sel[k] = iq, il
-        fl = (TIE_Q if tq else 0) | (TIE_L if tl else 0)
-        vh = ell[il]
-        sw = math.cos(w * t) if on_reference else vh
-        if sharp:
-            s, ds = (1.0 if sw > 0 else 0.0), 0.0
-        else:
-            th = math.tanh(beta * sw)
-            s, ds = 0.5 * (1.0 + th), 0.5 * beta * (1.0 - th * th)
-        u, g0, g1, g2, g3, g4 = law_and_gradient(t, q[iq], vh, s * lf0 + (1 - s) * lb0, s * lf1 + (1 - s) * lb1,
-                                                 s * lf2 + (1 - s) * lb2, a, w, K)
-        if ds != 0.0 and not on_reference:
-            g1 += ds * (g2 * (lf0 - lb0) + g3 * (lf1 - lb1) + g4 * (lf2 - lb2))
-        if not sharp and not on_reference and abs(beta * vh) < high_gain:
-            fl |= HIGH_GAIN_ZONE
-        du = [0.0] * n
-        du[0 if iq == 0 else 1 + iq] += g0 * xs[iq] / dt
-        du[2 + iq] -= g0 * xs[iq + 1] / dt
-        du[0 if il == 0 else 1 + il] += g1 / dt
-        du[2 + il] -= g1 / dt
-        d0, d1 = g0, g1
-        if u_max > 0 and abs(u) > u_max:
-            u, d0, d1 = math.copysign(u_max, u), 0.0, 0.0
-            du = [0.0] * n
-            fl |= SATURATED
-        if z[1] == 0.0:
-            flags[k] = fl | ZERO_VELOCITY
-            return np.array(z), zs, As, Bs, us, flags, sel
-        x1, v1, J, info = flow(z[0], z[1], u, dt)
-        if info == "stuck":
-            fl |= STUCK
-        Ak = As[k]
-        for i in range(2):
-            Ji0, Ji1, Ji2 = float(J[i, 0]), float(J[i, 1]), float(J[i, 2])
-            Ak[i] = [Ji2 * v for v in du]
-            Ak[i, 0] += Ji0
-            Ak[i, 1] += Ji1
-            Bs[k, i] = Ji2 * d0, Ji2 * d1
-        Ak[2, 0] = 1.0
-        for j in range(3, n):
-            Ak[j, j - 1] = 1.0
-        z = [float(x1), float(v1), z[0]] + z[2:n - 1]
-        us[k], flags[k] = u, fl
-    return np.array(z), zs, As, Bs, us, flags, sel

@@ -121,8 +121,11 @@ def _window_flow(x0, v0, u, h, pf, pb, J):  # pragma: no cover - compiled
 
 @numba.njit(cache=True)
 def period_map(phase, z0, steps, dt, m, pf, pb, a, w, K, beta, on_reference, sharp, u_max,
-               tie_tol, high_gain):  # pragma: no cover - compiled
+               tie_tol, high_gain, lf, lb):  # pragma: no cover - compiled
     """Run ``steps`` windows from z0 at t_k = phase + k dt.
+
+    The car follows the plant (pf, pb: (p1, p2, p3) forward and backward); law (8) is built on
+    (lf, lb) and ``beta`` (the plant's own constants, or a model of them: a plant-parameter error).
 
     Returns (z_end, zs (N, n), A (N, n, n), B (N, n, 2), u (N,), flags (N,), sel (N, 2): the
     windows the medians selected, 0 the newest); ``u_max``
@@ -162,12 +165,12 @@ def period_map(phase, z0, steps, dt, m, pf, pb, a, w, K, beta, on_reference, sha
         else:
             th = math.tanh(beta * sw)
             s, ds = 0.5 * (1.0 + th), 0.5 * beta * (1.0 - th * th)
-        p1 = s * pf[0] + (1 - s) * pb[0]
-        p2 = s * pf[1] + (1 - s) * pb[1]
-        p3 = s * pf[2] + (1 - s) * pb[2]
+        p1 = s * lf[0] + (1 - s) * lb[0]
+        p2 = s * lf[1] + (1 - s) * lb[1]
+        p3 = s * lf[2] + (1 - s) * lb[2]
         u, g0, g1, g2, g3, g4 = law_and_gradient(t, q[iq], vh, p1, p2, p3, a, w, K)
         if ds != 0.0 and not on_reference:
-            g1 += ds * (g2 * (pf[0] - pb[0]) + g3 * (pf[1] - pb[1]) + g4 * (pf[2] - pb[2]))
+            g1 += ds * (g2 * (lf[0] - lb[0]) + g3 * (lf[1] - lb[1]) + g4 * (lf[2] - lb[2]))
         if not sharp and not on_reference and abs(beta * vh) < high_gain:
             fl |= HIGH_GAIN_ZONE
         du[:] = 0.0

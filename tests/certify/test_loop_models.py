@@ -2,6 +2,7 @@
 second route: the readable Python step, the symbolic law, scipy, brute-force sums and direct
 simulation."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -27,8 +28,16 @@ KERNEL_RTOL = 1e-9
 
 @pytest.mark.parametrize("switch", ["reference", "v_hat"])
 @pytest.mark.parametrize("m", [1, 3, 5])
-def test_compiled_period_map_is_the_python_step(paper, switch, m):
-    loop = SampledLoop(paper.replace(control={"switch": switch}), median=m)
+@pytest.mark.parametrize("law_error", [0.0, 0.1])
+def test_compiled_period_map_is_the_python_step(paper, switch, m, law_error):
+    """The compiled map against the Python step; with law_error the law is built on constants 10 %
+    off the plant's (a plant-parameter error: the car follows the plant, law (8) its model)."""
+    law_plant = None
+    if law_error:
+        pl = paper.plant
+        law_plant = dataclasses.replace(pl, p1_fwd=pl.p1_fwd * (1 + law_error), p2_bwd=pl.p2_bwd * (1 - law_error),
+                                        p3_fwd=pl.p3_fwd * (1 + law_error), beta=pl.beta * 2)
+    loop = SampledLoop(paper.replace(control={"switch": switch}), median=m, law_plant=law_plant)
     phase = 0.0013
     z0 = loop.initial_state(phase)
     zN, zs, As, Bs, us, notes, sel = loop._period_map(phase, z0)

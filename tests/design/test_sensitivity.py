@@ -3,7 +3,6 @@
 import json
 import math
 
-import numpy as np
 import pytest
 
 from ebvs_cert.certify import sampled as S
@@ -13,7 +12,6 @@ from ebvs_cert.design import DesignSpace, PlantBox, design, evaluate, robust_che
 from ebvs_cert.design.report import write_design
 from ebvs_cert.design.sensitivity import perturbed_plant, screen_box
 from ebvs_cert.exceptions import ConfigError
-from ebvs_cert.model.loop import WindowFlow
 from ebvs_cert.setup import paper_setup
 
 #: One candidate (the paper's orbit a little smaller, as in test_search.py), its box certified at one phase.
@@ -45,21 +43,6 @@ def small_sensitivity(nominal1):
                        nominal=nominal1)
 
 
-@pytest.mark.parametrize("switch", ["reference", "v_hat"])
-def test_split_map_with_the_plants_constants_is_the_compiled_map(switch):
-    """The law-apart-from-plant map (Python), given the plant's own constants for the law, is the compiled map
-    to rounding (the median, the flags, every Jacobian)."""
-    s = paper_setup().replace(control={"switch": switch})
-    loop = S.SampledLoop(s, median=3)
-    c, pl = s.control, s.plant
-    pf = np.array([pl.p1_fwd, pl.p2_fwd, pl.p3_fwd])
-    pb = np.array([pl.p1_bwd, pl.p2_bwd, pl.p3_bwd])
-    args = (0.0013, loop.initial_state(0.0013), loop.steps, c.dt, 3, pf, pb, s.orbit.a, s.orbit.omega, c.K,
-            pl.beta, switch == "reference", False, -1.0, S.TIE_TOL, S.HIGH_GAIN)
-    for a, b in zip(S.period_map(*args), S._split_period_map(WindowFlow(pl), *args, pf.copy(), pb.copy())):
-        np.testing.assert_allclose(np.asarray(a, float), np.asarray(b, float), rtol=1e-12, atol=1e-12)
-
-
 def test_zero_plant_error_is_the_nominal_certificate_and_a_tiny_one_is_close(paper, nominal1):
     nominal = nominal1
     same = evaluate(paper.replace(plant=perturbed_plant(paper.plant, {"p1_fwd": 1.0})), phases=1,
@@ -67,7 +50,7 @@ def test_zero_plant_error_is_the_nominal_certificate_and_a_tiny_one_is_close(pap
     assert same == nominal  # a 0 % error: exactly the nominal numbers
     assert PlantBox(0.0, 0.0, 0.0).plants(paper.plant) == [("centre", paper.plant)]
     assert sensitivity(paper, plant_error=0.0, phases=1, variables=(), nominal=nominal).plant == ()
-    # a 1e-9 error runs the law apart from the plant (the Python map): continuous in the error
+    # a 1e-9 error runs the law apart from the plant: continuous in the error
     tiny = evaluate(paper.replace(plant=perturbed_plant(paper.plant, {"p2_bwd": 1 + 1e-9})), phases=1,
                     law_plant=paper.plant)
     assert tiny != nominal
