@@ -108,7 +108,8 @@ class LtvCertificate:
         The routes asked for: ``sdp``, ``ode``, ``lifted`` or ``both``.
     lifted : LiftedCertificate or None
         The lifted route's certificate (validated transition matrices and a periodic Lyapunov
-        sequence), when it ran (every route but ``sdp``, for a stable trigonometric A(t)).
+        sequence), when it ran (every route but ``sdp``; a refusal with its reason when the system
+        is unstable or A(t) is not a trigonometric polynomial).
     """
 
     system: PeriodicSystem
@@ -278,9 +279,8 @@ def certify_ltv(system: Any, period: Any = None, B: Any = None, degree: int = DE
     if sys_.trig is not None and (route == "sdp" or (route == "both" and not skip_sdp)):
         check_sdp_degree(sys_, degree)
     fl = floquet(sys_)
-    lifted = None
-    if route != "sdp" and sys_.trig is not None and fl.stable:
-        lifted = certify_lifted(sys_, alpha=alpha, floquet_result=fl)
+    # the lifted route refuses an unstable or non-trigonometric system itself, with the reason
+    lifted = certify_lifted(sys_, alpha=alpha, floquet_result=fl) if route != "sdp" else None
     ode = None
     if route in ("ode", "both"):
         tight = lifted is not None and lifted.certified and lifted.alpha >= TIGHT_FRACTION * fl.rate

@@ -133,3 +133,8 @@ def test_default_route_on_six_states_skips_the_sdp_and_certifies():
     res = certify_ltv(sys)  # route "both"
     assert res.certified and res.certified_rate >= 0.95 * res.floquet.rate
     assert res.certificate is None and "sdp route: skipped: 6 states" in res.status
+
+
+def test_route_lifted_on_an_unstable_system_says_why():
+    res = certify_ltv("[[0.1, 1], [0, 0.1]]", "pi", route="lifted")
+    assert not res.certified and "not exponentially stable" in res.status and res.status.startswith("not certified")
