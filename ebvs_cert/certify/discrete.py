@@ -128,7 +128,8 @@ class DiscreteCertificate:
                 "kappa": self.kappa, "steps": None if self.P is None else len(self.P), "status": self.status}
 
 
-def verify_discrete_certificate(As: Sequence[np.ndarray], P: np.ndarray, r: float) -> float:
+def verify_discrete_certificate(As: Sequence[np.ndarray], P: np.ndarray, r: float,
+                                enclosure: np.ndarray | None = None) -> float:
     """Re-check every inequality of a discrete periodic certificate.
 
     Parameters
@@ -139,13 +140,18 @@ def verify_discrete_certificate(As: Sequence[np.ndarray], P: np.ndarray, r: floa
         (N, n, n) the candidate sequence.
     r : float
         Contraction factor per step.
+    enclosure : numpy.ndarray, optional
+        (N,) bounds E_k on ||A_true,k - A_k||_2 (validated transition matrices): each inequality
+        is then checked for every matrix within E_k of A_k, by the perturbation bound
+        ||X^T P X - A^T P A|| <= (2 ||A|| + E) E ||P||.
 
     Returns
     -------
     float
         The smallest margin, relative to the size of the matrices checked: for each k,
         lambda_min(P_k) and lambda_min(r^2 P_k - A_k^T P_{k+1} A_k) minus a bound on the
-        floating-point error of forming and checking them. Positive means proved.
+        floating-point error of forming and checking them (and on the enclosure's
+        perturbation). Positive means proved.
     """
     A = np.asarray(As, float)
     n = A.shape[1]
@@ -158,9 +164,14 @@ def verify_discrete_certificate(As: Sequence[np.ndarray], P: np.ndarray, r: floa
     fro = lambda M: np.sqrt(np.sum(M * M, axis=(1, 2)))  # noqa: E731
     scale = fro(A) ** 2 * fro(Pn) + r * r * fro(Pk)
     err = ERROR_FACTOR * n * EPS * scale
+    if enclosure is not None:
+        E = np.asarray(enclosure, float)
+        perturb = (2 * fro(A) + E) * E * fro(Pn)
+    else:
+        perturb = 0.0
     lam_P = np.linalg.eigvalsh(Pk)[:, 0]
     lam_R = np.linalg.eigvalsh(R)[:, 0]
-    return float(min(np.min((lam_P - err) / fro(Pk)), np.min((lam_R - err) / scale)))
+    return float(min(np.min((lam_P - err) / fro(Pk)), np.min((lam_R - err - perturb) / scale)))
 
 
 def discrete_certificate(As: Sequence[np.ndarray], dt: float, alpha: float, Q: np.ndarray | None = None

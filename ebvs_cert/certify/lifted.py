@@ -42,7 +42,8 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import CertificationError
-from .discrete import discrete_certificate
+from .discrete import EPS, discrete_certificate, verify_discrete_certificate
+from .discrete import ERROR_FACTOR as ROUNDING
 from .fourier import TrigMatrix
 from .ltv import FloquetResult, PeriodicSystem, floquet
 
@@ -56,10 +57,6 @@ FALLBACK_FRACTIONS = (0.96, 0.95, 0.9, 0.8, 0.6)
 STEP_SIZE = 0.5
 #: Terms of the transition matrix's Taylor series per step.
 TAYLOR_TERMS = 30
-#: Safety factor on the floating-point error bounds (as in :mod:`.discrete`).
-ROUNDING = 64.0
-#: Unit round-off of float64.
-EPS = float(np.finfo(float).eps)
 #: Most steps per period.
 MAX_STEPS = 20_000
 
@@ -208,32 +205,13 @@ def validated_transitions(sys: PeriodicSystem, steps: int | None = None, terms: 
     return Phi, E, a_sup
 
 
-def _verify(Phi: np.ndarray, E: np.ndarray, P: np.ndarray, r: float) -> float:
-    """Smallest margin of r^2 P_i - X^T P_{i+1} X > 0 over every X with ||X - Phi_i|| <= E_i,
-    relative to the step's scale, floating-point error bound subtracted (> 0: proved)."""
-    n = Phi.shape[1]
-    Pk = 0.5 * (P + P.transpose(0, 2, 1))
-    Pn = np.roll(Pk, -1, axis=0)
-    R = r * r * Pk - Phi.transpose(0, 2, 1) @ Pn @ Phi
-    R = 0.5 * (R + R.transpose(0, 2, 1))
-    fro = lambda M: np.sqrt(np.sum(M * M, axis=(1, 2)))  # noqa: E731
-    nPhi, nPn, nPk = fro(Phi), fro(Pn), fro(Pk)
-    scale = nPhi ** 2 * nPn + r * r * nPk
-    err = ROUNDING * n * EPS * scale
-    perturb = (2 * nPhi + E) * E * nPn  # ||X^T P X - Phi^T P Phi|| for ||X - Phi|| <= E
-    lam_P = np.linalg.eigvalsh(Pk)[:, 0]
-    lam_R = np.linalg.eigvalsh(R)[:, 0]
-    return float(min(np.min((lam_P - ROUNDING * n * EPS * nPk) / nPk),
-                     np.min((lam_R - err - perturb) / scale)))
-
-
 def _attempt(Phi: np.ndarray, E: np.ndarray, h: float, a_sup: float, target: float, exact: float
              ) -> tuple[bool, float, float | None, np.ndarray | None, str]:
     dc = discrete_certificate(list(Phi), h, target)
     if dc.P is None:
         return False, -math.inf, None, None, dc.status
     r = math.exp(-target * h)
-    margin = _verify(Phi, E, dc.P, r)
+    margin = verify_discrete_certificate(list(Phi), dc.P, r, enclosure=E)
     if not margin > 0:
         return False, margin, None, None, (f"the re-check with the enclosures left margin {margin:.3g} <= 0 "
                                            f"(largest enclosure {float(E.max()):.3g})")
