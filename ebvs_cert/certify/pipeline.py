@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from ..exceptions import CertificationError, ConfigError
@@ -306,7 +306,7 @@ def certify_ltv(system: Any, period: Any = None, B: Any = None, degree: int = DE
     else:
         rs = max_certified_rate(sys_, degree=degree, fl=fl)
         cert, status = rs.best, rs.status
-    solve_seconds = time.perf_counter() - t0
+    # the routes' results first: which proved what (certified_rate, proved_by) comes from them
     res = LtvCertificate(system=sys_, floquet=fl, certificate=cert, rate_search=rs, alpha=alpha, kappa_star=None,
                          iss=None, solve_seconds=time.perf_counter() - t0, status=status, ode=ode, route=route,
                          lifted=lifted)
@@ -321,6 +321,4 @@ def certify_ltv(system: Any, period: Any = None, B: Any = None, degree: int = DE
         k_alpha = res.certified_rate
     ks = kappa_star(sys_, k_alpha) if (k_alpha is not None and fl.stable and sys_.trig is not None) else None
     res_iss = iss_radius(sys_, 1.0, degree=degree) if (iss and fl.stable and sys_.trig is not None) else None
-    return LtvCertificate(system=sys_, floquet=fl, certificate=cert, rate_search=rs, alpha=alpha,
-                          kappa_star=ks, iss=res_iss, solve_seconds=solve_seconds, status=status, ode=ode,
-                          route=route, lifted=lifted)
+    return replace(res, kappa_star=ks, iss=res_iss, status=status)
