@@ -124,39 +124,87 @@ class TrigMatrix:
             np.linalg.norm(a, 2) + np.linalg.norm(b, 2) for a, b in zip(self.cos, self.sin)))
 
 
+#: |k - round(k)| up to which a harmonic number read from floats is taken as the integer.
+HARMONIC_TOL = 1e-9
+
+
+def _harmonic(w: Any) -> int | None:
+    """The integer k that ``w`` (a multiple of theta, or of I theta) stands for; None if none."""
+    if w.is_number and w.is_integer:
+        return int(w)
+    try:
+        r = complex(w)
+    except TypeError:
+        return None
+    if abs(r.imag) > HARMONIC_TOL or abs(r.real - round(r.real)) > HARMONIC_TOL:
+        return None
+    return int(round(r.real))
+
+
+def _add_coefficient(coeffs: dict[int, Any], k: int, c: Any, numeric: bool) -> bool:
+    """coeffs[k] += c (as a complex number if ``numeric``); False if c is not a number then."""
+    if numeric:
+        try:
+            c = complex(c)
+        except TypeError:
+            return False
+    coeffs[k] = coeffs.get(k, 0) + c
+    return True
+
+
+def _exp_coefficients(term: sp.Expr, theta: sp.Symbol, coeffs: dict[int, Any], numeric: bool) -> bool:
+    """Add the exp(i k theta) coefficients of one term, by rewriting it in exponentials (the
+    general route); False if it is not a trigonometric polynomial."""
+    e = sp.expand(sp.expand(term.rewrite(sp.exp)), power_exp=True)
+    for part in sp.Add.make_args(e):
+        if part == 0:
+            continue
+        c, rest = part.as_independent(theta, as_Add=False)
+        if rest == 1:
+            k: int | None = 0
+        else:
+            rest = sp.powsimp(rest, combine="exp")
+            if not isinstance(rest, sp.exp):
+                return False
+            ratio = rest.args[0].as_coefficient(sp.I * theta)
+            if ratio is None:
+                ratio = sp.simplify(rest.args[0] / (sp.I * theta))
+            k = _harmonic(ratio)
+        if k is None or not _add_coefficient(coeffs, k, c, numeric):
+            return False
+    return True
+
+
 def _trig_coefficients(entry: sp.Expr, theta: sp.Symbol, numeric: bool = True) -> dict[int, Any] | None:
     """Coefficients c_k of entry = sum c_k exp(i k theta); None if not a trig polynomial.
 
-    With ``numeric=False`` the coefficients stay sympy expressions (parameters kept).
+    Terms c cos(k theta) and c sin(k theta) (the usual input) are read off directly; any
+    other term (products and powers of cosines, phases, exponentials) is rewritten in
+    exponentials and expanded. With ``numeric=False`` the coefficients stay sympy
+    expressions (parameters kept).
     """
-    e = sp.expand(sp.expand(entry.rewrite(sp.exp)), power_exp=True)
     coeffs: dict[int, Any] = {}
-    for term in sp.Add.make_args(e):
+    for term in sp.Add.make_args(sp.expand(entry)):
         if term == 0:
             continue
         c, rest = term.as_independent(theta, as_Add=False)
         if rest == 1:
-            k = 0
-        else:
-            rest = sp.powsimp(rest, combine="exp")
-            if not isinstance(rest, sp.exp):
+            if not _add_coefficient(coeffs, 0, c, numeric):
                 return None
-            ratio = sp.simplify(rest.args[0] / (sp.I * theta))
-            if not (ratio.is_number and ratio.is_integer):
-                try:
-                    r = complex(ratio)
-                except TypeError:
+            continue
+        if isinstance(rest, (sp.cos, sp.sin)):
+            w = rest.args[0].as_coefficient(theta)
+            k = None if w is None else _harmonic(w)
+            if k is not None:
+                # cos(k th) = (e^{ik th} + e^{-ik th}) / 2, sin(k th) = (e^{ik th} - e^{-ik th}) / (2 i)
+                half = c / 2 if isinstance(rest, sp.cos) else c / (2 * sp.I)
+                sign = 1 if isinstance(rest, sp.cos) else -1
+                if not (_add_coefficient(coeffs, k, half, numeric)
+                        and _add_coefficient(coeffs, -k, sign * half, numeric)):
                     return None
-                if abs(r.imag) > 1e-9 or abs(r.real - round(r.real)) > 1e-9:
-                    return None
-                ratio = int(round(r.real))
-            k = int(ratio)
-        if numeric:
-            try:
-                c = complex(c)
-            except TypeError:
-                return None
-        coeffs[k] = coeffs.get(k, 0) + c
+                continue
+        if not _exp_coefficients(term, theta, coeffs, numeric):
+            return None
     return coeffs
 
 

@@ -7,6 +7,7 @@ values, a shift of the identity, a conjugated Jordan block).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -71,21 +72,39 @@ def markus_yamabe():
     return PeriodicSystem.from_sympy(A, 2 * sp.pi, t=t), -0.5
 
 
-def battery():
-    """Name -> (system, exact rate or None) for the stable systems."""
+def _builders():
+    """Name -> builder of (system, exact rate or None), for the stable systems."""
     out = {
-        "scalar -0.1 + 3 cos t": scalar(),
-        "scalar -0.5 + 1 cos t": scalar(-0.5, 1.0),
-        "rotated Jordan 3x3": rotated_jordan(),
+        "scalar -0.1 + 3 cos t": scalar,
+        "scalar -0.5 + 1 cos t": lambda: scalar(-0.5, 1.0),
+        "rotated Jordan 3x3": rotated_jordan,
     }
     for q, r, c in [(2.0, 0, 0.2), (2.0, 1, 0.1), (5.0, 1, 0.3), (0.5, 2, 0.05)]:
-        a = mathieu_stable_a(q, r) + c * c / 4
-        out[f"damped Mathieu q={q} r={r} c={c}"] = damped_mathieu(a, q, c)
+        out[f"damped Mathieu q={q} r={r} c={c}"] = (
+            lambda q=q, r=r, c=c: damped_mathieu(mathieu_stable_a(q, r) + c * c / 4, q, c))
     for n, seed in [(2, 1), (2, 2), (3, 4)]:
-        out[f"random {n}x{n} seed {seed}"] = random_trig(n, seed)
-    out["random 6x6 seed 7"] = random_trig(6, 7, strength=1.0)
-    out["random 8x8 seed 8"] = random_trig(8, 8, strength=0.7)
+        out[f"random {n}x{n} seed {seed}"] = lambda n=n, seed=seed: random_trig(n, seed)
+    out["random 6x6 seed 7"] = lambda: random_trig(6, 7, strength=1.0)
+    out["random 8x8 seed 8"] = lambda: random_trig(8, 8, strength=0.7)
     return out
+
+
+_BUILDERS = _builders()
+#: The stable systems' names, known without building any (test parameters at collection).
+BATTERY_NAMES = tuple(_BUILDERS)
+
+
+@functools.cache
+def system(name):
+    """(system, exact rate or None) of one battery entry or HARD system, built on first use."""
+    if name in HARD:
+        return random_trig(*HARD[name])
+    return _BUILDERS[name]()
+
+
+def battery():
+    """Name -> (system, exact rate or None) for the stable systems (all built)."""
+    return {name: system(name) for name in BATTERY_NAMES}
 
 
 #: Random systems the Lyapunov-ODE route does not certify at 0.95 (not in its battery): their
@@ -111,4 +130,4 @@ def independent_check(sys, cert, points=20_000, h=1e-6):
     return float(np.max(np.linalg.eigvalsh(D)[:, -1])) / scale, float(np.min(np.linalg.eigvalsh(P)[:, 0]))
 
 
-__all__ = ["battery", "independent_check", "markus_yamabe", "HARD", "math"]
+__all__ = ["BATTERY_NAMES", "HARD", "battery", "independent_check", "markus_yamabe", "math", "system"]

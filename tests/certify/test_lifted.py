@@ -18,7 +18,7 @@ from ebvs_cert.certify.lifted import certify_lifted, validated_transitions
 from ebvs_cert.certify.ltv import PeriodicSystem, floquet
 from ebvs_cert.certify.pipeline import certify_ltv
 
-from .battery import HARD, battery, markus_yamabe, random_trig, scalar
+from .battery import BATTERY_NAMES, HARD, markus_yamabe, random_trig, scalar, system
 
 t = sp.Symbol("t")
 
@@ -58,14 +58,10 @@ def recheck(sys, cert, tol=1e-9):
     return -math.log(max(abs(np.linalg.eigvals(M)))) / sys.period
 
 
-BATTERY = battery()
-BATTERY.update({name: random_trig(n, seed) for name, (n, seed) in HARD.items()})
-
-
-@pytest.mark.parametrize("name", list(BATTERY))
+@pytest.mark.parametrize("name", [*BATTERY_NAMES, *HARD])
 def test_battery_certified_tight_and_rechecked(name):
     """Every stable system of the battery, the two the ODE route misses included, at >= 0.95."""
-    sys, known = BATTERY[name]
+    sys, known = system(name)
     fl = floquet(sys)
     if known is not None:
         assert fl.rate == pytest.approx(known, rel=1e-6, abs=1e-9)
@@ -121,7 +117,7 @@ def test_pipeline_route_lifted_and_the_ode_route_kept_when_tight():
 
 
 def test_pipeline_hard_system_proved_by_the_lifted_route():
-    sys, _ = random_trig(*HARD["random 3x3 seed 3"])
+    sys, _ = system("random 3x3 seed 3")
     res = certify_ltv(sys, route="ode")
     assert res.certified and res.proved_by == "lifted" and res.certified_rate >= 0.95 * res.floquet.rate
     assert res.ode is not None and not res.ode.certified  # one attempt within the side budget
@@ -129,7 +125,7 @@ def test_pipeline_hard_system_proved_by_the_lifted_route():
 
 
 def test_default_route_on_six_states_skips_the_sdp_and_certifies():
-    sys, _ = BATTERY["random 6x6 seed 7"]
+    sys, _ = system("random 6x6 seed 7")
     res = certify_ltv(sys)  # route "both"
     assert res.certified and res.certified_rate >= 0.95 * res.floquet.rate
     assert res.certificate is None and "sdp route: skipped: 6 states" in res.status

@@ -96,6 +96,29 @@ def test_trig_coefficients_match_matrix():
                                atol=1e-14)
 
 
+@pytest.mark.parametrize("entries", [
+    ["0.3 - 1.7*cos(2*t) + 0.25*sin(t)", "2*cos(t)*sin(t) + cos(t)**2", "-1", "sin(3*t)/4 - 1/3"],
+    ["cos(t)*cos(2*t) - 0.1", "cos(t + pi/3)", "0.5*sin(2.0*t)*cos(t)", "sin(t)**3"],
+])
+def test_fourier_coefficients_against_the_fft(entries):
+    """Terms read off directly (c cos k t, c sin k t) and terms rewritten in exponentials
+    (products, powers, phases): the coefficients equal an FFT of the lambdified matrix."""
+    t = sp.Symbol("t", real=True)
+    A = sp.Matrix(2, 2, [sp.sympify(e, locals={"t": t}) for e in entries])
+    sys = PeriodicSystem.from_sympy(A, 2 * sp.pi, t=t)
+    n = 64
+    f = sp.lambdify(t, A, "numpy")
+    samples = np.stack([np.array(f(x), dtype=complex).real for x in 2 * np.pi * np.arange(n) / n])
+    F = np.fft.fft(samples, axis=0) / n
+    tm = sys.trig
+    assert tm is not None
+    np.testing.assert_allclose(tm.c0, F[0].real, atol=1e-13)
+    for k in range(1, tm.degree + 1):
+        np.testing.assert_allclose(tm.cos[k - 1], 2 * F[k].real, atol=1e-13)
+        np.testing.assert_allclose(tm.sin[k - 1], -2 * F[k].imag, atol=1e-13)
+    assert np.max(np.abs(F[tm.degree + 1:n - tm.degree])) < 1e-13  # nothing above the degree
+
+
 def test_kappa_star_lti_against_expm():
     A = np.array([[-0.3, 2.0], [-0.5, -0.4]])
     sys = PeriodicSystem(lambda tt: A, 1.0)

@@ -13,7 +13,7 @@ from ebvs_cert.certify.lyapunov_ode import _fit, _prove_piece, certify_lyapunov_
 from ebvs_cert.certify.pipeline import certify_ltv
 from ebvs_cert.exceptions import CertificationError
 
-from .battery import battery, independent_check, markus_yamabe
+from .battery import BATTERY_NAMES, independent_check, markus_yamabe, system
 
 #: Every battery system is certified at least at this fraction of its exact rate.
 TIGHTNESS = 0.95
@@ -22,12 +22,9 @@ KAPPA_FACTOR = 1.5
 #: Agreement of Floquet's rate with the closed-form rate.
 EXACT_RTOL = 1e-6
 
-BATTERY = battery()
-
-
-@pytest.mark.parametrize("name", list(BATTERY))
+@pytest.mark.parametrize("name", BATTERY_NAMES)
 def test_battery_certified_tight_and_independently_verified(name):
-    sys, known = BATTERY[name]
+    sys, known = system(name)
     fl = floquet(sys)
     if known is not None:
         assert fl.rate == pytest.approx(known, rel=EXACT_RTOL, abs=1e-9)
@@ -42,7 +39,7 @@ def test_battery_certified_tight_and_independently_verified(name):
 def test_kappa_close_to_the_exact_transient_constant(name):
     from ebvs_cert.certify.ltv import kappa_star
 
-    sys, _ = BATTERY[name]
+    sys, _ = system(name)
     c = certify_lyapunov_ode(sys)
     ks = kappa_star(sys, c.alpha)
     assert ks <= c.kappa * (1 + 1e-6) and c.kappa <= KAPPA_FACTOR * ks
@@ -51,7 +48,7 @@ def test_kappa_close_to_the_exact_transient_constant(name):
 def test_scalar_certificate_is_the_closed_form_solution():
     """a(t) = -0.1 + 3 cos t: the periodic solution is P(t) = exp(-6 sin t) int_t^inf ... ; its
     logarithmic derivative is known: P'/P = -2 (a + alpha_s) - 1/P."""
-    sys, _ = BATTERY["scalar -0.1 + 3 cos t"]
+    sys, _ = system("scalar -0.1 + 3 cos t")
     c = certify_lyapunov_ode(sys)
     t = np.linspace(0, 2 * math.pi, 101)
     P = c.P(t)[:, 0, 0]
@@ -63,7 +60,7 @@ def test_scalar_certificate_is_the_closed_form_solution():
 
 def test_no_certificate_above_the_exact_rate():
     """Coefficients fitted below the exact rate cannot be proved above it: the proof refuses."""
-    sys, _ = BATTERY["damped Mathieu q=2.0 r=0 c=0.2"]
+    sys, _ = system("damped Mathieu q=2.0 r=0 c=0.2")
     fl = floquet(sys)
     breaks, coeffs = _fit(sys, 0.99 * fl.rate, fl.monodromy, 20, 4, None)
     w = 2 * math.pi / sys.period
@@ -76,7 +73,7 @@ def test_unstable_and_above_rate_and_non_trig_refused():
     sys, _ = markus_yamabe()
     c = certify_lyapunov_ode(sys)
     assert not c.certified and "not exponentially stable" in c.status
-    sys, _ = BATTERY["scalar -0.5 + 1 cos t"]
+    sys, _ = system("scalar -0.5 + 1 cos t")
     c = certify_lyapunov_ode(sys, alpha=0.6)
     assert not c.certified and "not below the exact rate" in c.status
     with pytest.raises(CertificationError, match="no certificate"):
@@ -89,7 +86,7 @@ def test_unstable_and_above_rate_and_non_trig_refused():
 
 
 def test_certificate_P_is_continuous_periodic_and_plain_data():
-    sys, _ = BATTERY["rotated Jordan 3x3"]
+    sys, _ = system("rotated Jordan 3x3")
     c = certify_lyapunov_ode(sys)
     assert c.certified
     T = sys.period
