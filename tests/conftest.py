@@ -55,8 +55,20 @@ def recording(paper):
 EVENT_KERNEL_TESTS = ("tests/events/", "tests/cli/test_events.py")
 
 
+#: Test files whose module-scoped fixtures cost seconds (a design run, a certified region, a
+#: map): each file runs on one worker, so that its fixtures are computed once, not on both.
+COSTLY_FIXTURE_TESTS = (
+    "tests/certify/test_iss.py", "tests/certify/test_maps.py", "tests/certify/test_roa.py",
+    "tests/certify/test_robust.py", "tests/cli/test_certify.py", "tests/design/test_evaluate.py",
+    "tests/design/test_patterns.py", "tests/design/test_search.py", "tests/design/test_sensitivity.py",
+    "tests/test_figures.py",
+)
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         path = Path(str(item.fspath)).resolve().relative_to(ROOT).as_posix()
         if path.startswith(EVENT_KERNEL_TESTS):
             item.add_marker(pytest.mark.xdist_group("event-kernels"))
+        elif path in COSTLY_FIXTURE_TESTS:
+            item.add_marker(pytest.mark.xdist_group(path))

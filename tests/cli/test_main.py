@@ -152,22 +152,37 @@ def test_version_subprocess_is_lazy():
     assert r.returncode == 0, r.stderr
 
 
-@needs_exe
-@pytest.mark.parametrize("argv,code", [
+#: Commands that crashed (issue 9). Through the console script: the first of each exit code (a
+#: fresh interpreter, the real entry point); all of them in-process, with the same assertions.
+CRASHED = [
     (["estimator", "--profile", "k*u", "--kernel", "40"], 2),
+    (["certify-ltv", "--matrix", "[[0.1, 1], [0, 0.1]]", "--period", "pi"], 1),
     (["simulate", "--duration", "0.004"], 2),
     (["stability-map", "--n", "3", "--sdp-n", "0", "--out", "/nonexistent_dir/m.png"], 2),
     (["certify", "--model", "paper", "--degree", "100"], 2),
     (["calibrate", "--events", "/nonexistent.raw", "--truth", "/etc/hostname"], 2),
-    (["certify-ltv", "--matrix", "[[0.1, 1], [0, 0.1]]", "--period", "pi"], 1),
-])
+]
+
+
+def _check_refusal(code, stderr):
+    assert "Traceback" not in stderr
+    lines = stderr.splitlines()
+    if code == 2:
+        assert len(lines) == 1 and lines[0].startswith("ebvs-cert: error: "), stderr
+    else:
+        assert any(line.startswith("ebvs-cert: not certified: ") for line in lines), stderr
+
+
+@needs_exe
+@pytest.mark.parametrize("argv,code", CRASHED[:2])
 def test_subprocess_no_traceback(tmp_path, argv, code):
-    """A few of the commands that crashed (issue 9), through the console script (the rest in-process)."""
     r = _run(*argv, cwd=tmp_path)
     assert r.returncode == code, r.stderr
-    assert "Traceback" not in r.stderr
-    lines = r.stderr.splitlines()
-    if code == 2:
-        assert len(lines) == 1 and lines[0].startswith("ebvs-cert: error: "), r.stderr
-    else:
-        assert any(line.startswith("ebvs-cert: not certified: ") for line in lines), r.stderr
+    _check_refusal(code, r.stderr)
+
+
+@pytest.mark.parametrize("argv,code", CRASHED)
+def test_in_process_no_traceback(tmp_path, monkeypatch, capsys, argv, code):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == code
+    _check_refusal(code, capsys.readouterr().err)
