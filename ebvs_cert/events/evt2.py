@@ -15,6 +15,7 @@ Examples
 >>> import numpy as np
 >>> st = np.zeros(N_STATE2, np.int64)
 >>> words = np.array([0x8000_0002, 0x1 << 28 | 5 << 22 | 7 << 11 | 3], np.uint32)
+>>> words.flags.writeable = False  # read-only words, as the readers pass (one compiled version)
 >>> t, x, y, p = (np.zeros(2, np.int64) for _ in range(4))
 >>> int(evt2_decode(words, st, 640, 480, t, x, y, p)), int(t[0]), int(x[0]), int(y[0]), int(p[0])
 (1, 133, 7, 3, 1)

@@ -39,6 +39,7 @@ Examples
 >>> import numpy as np
 >>> st = np.zeros(N_STATE, np.int64)
 >>> words = np.array([0x8001, 0x6002, 0x0005, 0x2800 | 7], np.uint16)  # t = 4098 us, (7, 5), ON
+>>> words.flags.writeable = False  # read-only words, as the readers pass (one compiled version)
 >>> t, x, y, p = (np.zeros(4, np.int64) for _ in range(4))
 >>> int(evt3_decode(words, st, 1280, 720, t, x, y, p)), int(t[0]), int(x[0]), int(y[0]), int(p[0])
 (1, 4098, 7, 5, 1)

@@ -179,7 +179,11 @@ def decode_words(fmt: str, words: np.ndarray, st: np.ndarray, width: int, height
     bufs : tuple of numpy.ndarray
         The output buffers, to pass back so that they are allocated once per stream.
     """
-    dec, _, per_word, _ = _DECODERS[fmt]
+    dec, dtype, per_word, _ = _DECODERS[fmt]
+    if words.flags.writeable or not words.flags.c_contiguous:
+        # read-only C-contiguous words, as the file readers pass: one compiled decoder, not two
+        words = np.ascontiguousarray(words, dtype).view()
+        words.flags.writeable = False
     cap = len(words) * per_word
     if bufs is None or bufs[0].shape[0] < cap:
         bufs = tuple(np.empty(cap, np.int64) for _ in range(4))

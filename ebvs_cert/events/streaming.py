@@ -10,9 +10,10 @@ chunk.
 Examples
 --------
 >>> import numpy as np
->>> t = np.array([10, 20, 1500]); x = y = np.zeros(3, np.int64); p = np.ones(3, np.int64)
+>>> from ebvs_cert.events.types import EVENT_DTYPE
+>>> ev = np.zeros(3, EVENT_DTYPE); ev["t"] = [10, 20, 1500]; ev["p"] = 1  # three ON events at (0, 0)
 >>> counts, totals = np.zeros((2, 1), np.int64), np.zeros(2, np.int64)
->>> int(stream_count(t, x, y, p, np.ones((1, 1), np.uint8), 0, 1000, counts, totals, 1))
+>>> int(stream_count(ev["t"], ev["x"], ev["y"], ev["p"], np.ones((1, 1), np.uint8), 0, 1000, counts, totals, 1))
 0
 >>> counts[:, 0].tolist(), totals.tolist()
 ([2, 1], [2, 1])

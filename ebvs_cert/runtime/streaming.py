@@ -168,6 +168,9 @@ class StreamingCounter:
         """
         if not len(words):
             return
+        # one compiled specialisation: read-only C-contiguous uint16 words, as the file readers pass
+        words = np.ascontiguousarray(words, np.uint16).view()
+        words.flags.writeable = False
         t0 = self.t0
         if t0 is None:
             t0 = self._find_t0(words, st)

@@ -150,7 +150,7 @@ class KernelSensor:
         self._monitor = params.quantize_8bit or params.gamma is not None
         self.leak = params.leak_rate * C
         self.rng = rng
-        self.store = store_events
+        self.store = bool(store_events)
         cap = capacity if store_events else 1
         self._ev_t = np.empty(cap)
         self._ev_pix = np.empty(cap, np.int64)
@@ -278,9 +278,10 @@ class KernelSensor:
             self._draw_noise(t0, t1)
         self._clock = t1
         if self._args is None:  # the state and buffers the kernel works on (rebuilt when one is replaced)
-            self._args = (self.ref, self.c_on, self.c_off, self.t_last, self.params.refractory, self.leak,
-                          self._ev_t, self._ev_pix, self._ev_p, self.store, self._flags, self._nz_t, self._nz_pix,
-                          self._nz_p, self._nz_pos)
+            # floats and a bool whatever the parameters were given as: one compiled specialisation
+            self._args = (self.ref, self.c_on, self.c_off, self.t_last, float(self.params.refractory),
+                          float(self.leak), self._ev_t, self._ev_pix, self._ev_p, self.store, self._flags,
+                          self._nz_t, self._nz_pix, self._nz_p, self._nz_pos)
         n_ev, n_nz, net = window_events(L if L.flags.c_contiguous else np.ascontiguousarray(L), times, *self._args)
         n = n_ev + n_nz
         if self.store:

@@ -36,6 +36,7 @@ def test_evt3_stream_count_matches_count_file(tmp_path, chunk):
     write_evt3(f, ev, 64, 64)
     ref = count_file(f, KERNELS, WINDOW, method="numpy")
     words = encode_evt3(ev)
+    words.flags.writeable = False  # as the runtime passes them (one compiled version)
     lut = kernel_lut(KERNELS, 64, 64)
     base = int(ev["t"][0])
     st, info = np.zeros(N_STATE, np.int64), np.zeros(7, np.int64)
@@ -53,6 +54,7 @@ def test_evt3_stream_count_matches_count_file(tmp_path, chunk):
 def test_evt3_stream_count_signals_a_short_buffer():
     ev = events(2000)
     words = encode_evt3(ev)
+    words.flags.writeable = False  # as the runtime passes them (one compiled version)
     lut = kernel_lut(KERNELS, 64, 64)
     st, info = np.zeros(N_STATE, np.int64), np.zeros(7, np.int64)
     counts, totals = np.zeros((3, 2), np.int64), np.zeros(3, np.int64)
