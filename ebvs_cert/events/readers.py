@@ -180,7 +180,7 @@ def decode_words(fmt: str, words: np.ndarray, st: np.ndarray, width: int, height
         The output buffers, to pass back so that they are allocated once per stream.
     """
     dec, dtype, per_word, _ = _DECODERS[fmt]
-    if words.flags.writeable or not words.flags.c_contiguous:
+    if words.flags.writeable or not words.flags.c_contiguous or words.dtype != np.dtype(dtype):
         # read-only C-contiguous words, as the file readers pass: one compiled decoder, not two
         words = np.ascontiguousarray(words, dtype).view()
         words.flags.writeable = False
