@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -163,8 +164,12 @@ def corollary1_P(s: LawSymbols = SYM) -> sp.Matrix:
     return sp.Matrix([[1, 1 / s.p1], [1 / s.p1, s.eta]])
 
 
-def corollary1_Q(s: LawSymbols = SYM) -> sp.Matrix:
+@lru_cache(maxsize=8)
+def corollary1_Q(s: LawSymbols = SYM) -> sp.ImmutableMatrix:
     """Q(t) = -(P A(t) + A(t)^T P) / 2 of Corollary 1, derived from :func:`linearisation`.
+
+    Each entry is expanded (a sum of terms in cos(omega t)^2 and sin(2 omega t), as the paper
+    prints them); derived once per symbol set.
 
     Parameters
     ----------
@@ -173,12 +178,12 @@ def corollary1_Q(s: LawSymbols = SYM) -> sp.Matrix:
 
     Returns
     -------
-    sympy.Matrix
+    sympy.ImmutableMatrix
         Q(t) in t, p1, delta, omega and eta.
     """
     A = linearisation(s)
     P = corollary1_P(s)
-    return (-(P * A + A.T * P) / 2).applyfunc(lambda e: sp.simplify(sp.expand(e)))
+    return sp.ImmutableMatrix((-(P * A + A.T * P) / 2).applyfunc(sp.expand))
 
 
 def numeric_linearisation(setup: Setup, p1: float | None = None) -> MatrixOfTime:
