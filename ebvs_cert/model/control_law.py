@@ -118,11 +118,13 @@ def closed_loop_acceleration(s: LawSymbols = SYM) -> sp.Expr:
     return sp.expand(-s.p1 * s.xdot + s.p2 * u - s.p3)
 
 
-def linearisation(s: LawSymbols = SYM, in_delta: bool = True) -> sp.Matrix:
+@lru_cache(maxsize=8)
+def linearisation(s: LawSymbols = SYM, in_delta: bool = True) -> sp.ImmutableMatrix:
     """A(t) of the error xi = (x - x*, xdot - x*dot) linearised about x* = a sin(wt).
 
     Derived by substituting x = x* + e1, xdot = x*dot + e2 into the closed loop of
-    law (8), taking the Jacobian at e = 0 and (``in_delta``) writing K a^2 = delta.
+    law (8), taking the Jacobian at e = 0 and (``in_delta``) writing K a^2 = delta;
+    derived once per symbol set.
 
     Parameters
     ----------
@@ -133,7 +135,7 @@ def linearisation(s: LawSymbols = SYM, in_delta: bool = True) -> sp.Matrix:
 
     Returns
     -------
-    sympy.Matrix
+    sympy.ImmutableMatrix
         The 2 x 2 matrix A(t).
     """
     e1, e2 = sp.symbols("e1 e2", real=True)
@@ -145,7 +147,7 @@ def linearisation(s: LawSymbols = SYM, in_delta: bool = True) -> sp.Matrix:
     A = rhs.jacobian([e1, e2]).subs({e1: 0, e2: 0})
     if in_delta:
         A = A.subs(s.K, s.delta / s.a**2)
-    return A.applyfunc(lambda e: sp.factor(sp.trigsimp(sp.expand(e))))
+    return sp.ImmutableMatrix(A.applyfunc(lambda e: sp.factor(sp.trigsimp(sp.expand(e)))))
 
 
 def corollary1_P(s: LawSymbols = SYM) -> sp.Matrix:
