@@ -55,11 +55,15 @@ def random_trig(n, seed, strength=2.0, rate=0.2, harmonics=2):
     rng = np.random.default_rng(seed)
     A0 = rng.normal(size=(n, n))
     parts = [sp.Matrix(A0)]
+    cos, sin = [], []
     for k in range(1, harmonics + 1):
-        parts.append(sp.Matrix(strength / k * rng.normal(size=(n, n))) * sp.cos(k * t))
-        parts.append(sp.Matrix(strength / k * rng.normal(size=(n, n))) * sp.sin(k * t))
+        cos.append(strength / k * rng.normal(size=(n, n)))
+        sin.append(strength / k * rng.normal(size=(n, n)))
+        parts += [sp.Matrix(cos[-1]) * sp.cos(k * t), sp.Matrix(sin[-1]) * sp.sin(k * t)]
     A = sum(parts[1:], parts[0])
-    base = floquet(PeriodicSystem.from_sympy(A, 2 * sp.pi, t=t)).rate
+    # the unshifted rate from the same coefficients (period 2 pi: theta = t), without a second
+    # symbolic build; the system returned is built from the sympy matrix
+    base = floquet(PeriodicSystem.from_fourier(A0, cos, sin, period=2 * math.pi)).rate
     shift = rate - base
     A = A - shift * sp.eye(n)
     return PeriodicSystem.from_sympy(A, 2 * sp.pi, t=t), None
@@ -123,7 +127,7 @@ def independent_check(sys, cert, points=20_000, h=1e-6):
     ts = (np.arange(points) + 0.5) * T / points
     P = cert.P(ts)
     dP = (cert.P(ts + h) - cert.P(ts - h)) / (2 * h)
-    A = np.stack([sys.A(float(x)) for x in ts])
+    A = sys.A_grid(ts)  # the lambdified matrix on the whole grid (not its Fourier coefficients)
     D = dP + np.swapaxes(A, 1, 2) @ P + P @ A + 2 * cert.alpha * P
     D = 0.5 * (D + np.swapaxes(D, 1, 2))
     scale = float(np.max(np.linalg.norm(P, 2, axis=(1, 2))))
