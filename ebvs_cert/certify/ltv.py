@@ -192,8 +192,7 @@ class PeriodicSystem:
         if not (math.isfinite(Tval) and Tval > 0):
             raise PeriodicSystemError(f"period must be positive, got {Tval}")
         # check periodicity symbolically-numerically at a few points
-        # common subexpressions (the harmonics cos k t, sin k t) once per call: 2x faster on 8x8
-        fn = sp.lambdify(T_SYM, A, "numpy", cse=True)
+        fn = sp.lambdify(T_SYM, A, "numpy", cse=True)  # each harmonic cos k t, sin k t once a call
         for t0 in (0.1234, 0.777, 1.5):
             a0 = np.asarray(fn(t0), dtype=float)
             a1 = np.asarray(fn(t0 + Tval), dtype=float)
