@@ -25,12 +25,16 @@ from .ltv import PeriodicSystem, require_trig
 from .trigsdp import TrigPoly, gram_lower_bound
 
 __all__ = ["LyapunovCertificate", "periodic_matrix", "solve_status", "decay_poly", "verify_lyapunov",
-           "VERIFY_GRID", "SOLVER"]
+           "VERIFY_GRID", "SOLVER", "SOLVER_OPTIONS"]
 
 #: Points per period of the independent grid verification.
 VERIFY_GRID = 4096
 #: The SDP solver cvxpy calls.
 SOLVER = "CLARABEL"
+#: Its options: one thread. Our SDPs are small (Gram sides up to ~50); on them clarabel's
+#: two-thread factorisation was 10-20 % slower than one thread on this 2-core machine and no
+#: faster on the largest allowed, and parallel maps run one solve per core anyway.
+SOLVER_OPTIONS: dict[str, Any] = {"max_threads": 1}
 
 
 def periodic_matrix(P: TrigMatrix | None, period: float, t: Any) -> np.ndarray:
@@ -222,7 +226,7 @@ def solve_status(problem: cp.Problem) -> str:
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-            problem.solve(solver=SOLVER)
+            problem.solve(solver=SOLVER, **SOLVER_OPTIONS)
         return str(problem.status)
     except cp.error.SolverError as exc:
         return f"solver_error: {exc}"
