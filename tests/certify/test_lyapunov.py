@@ -152,7 +152,8 @@ def _sweep_system(random_trig_system, k):
 @pytest.mark.slow
 @pytest.mark.parametrize("chunk", range(SOUNDNESS_CHUNKS))
 def test_soundness_500_random_systems(random_trig_system, chunk):
-    """No system with rho(M) >= 1 is certified; no certified rate reaches alpha_star.
+    """No system with rho(M) >= 1 is certified (not even to grow at half its rate); no
+    certified rate reaches alpha_star.
 
     Chunk ``chunk`` checks systems chunk*50 .. chunk*50 + 49 of the seeded sweep; it holds at
     least MIN_EACH_KIND stable and unstable ones.
@@ -171,10 +172,12 @@ def test_soundness_500_random_systems(random_trig_system, chunk):
                 assert below.rate < fl.rate
                 assert math.exp(-below.rate * sys.period) > fl.spectral_radius
         else:
+            # the weakest claim that is still false: growth at half the true rate (alpha =
+            # rate / 2 < 0). Its feasible set holds that of every alpha >= rate / 2 (2 alpha P
+            # grows with alpha), so a refusal here is the strictest probe of a false certificate
             counts["unstable"] += 1
-            for alpha in (0.0, fl.rate * 0.5):
-                c = prob.solve(alpha)
-                assert not c.certified, (k, fl.spectral_radius, alpha, c.status)
+            c = prob.solve(0.5 * fl.rate)
+            assert not c.certified, (k, fl.spectral_radius, 0.5 * fl.rate, c.status)
     print(chunk, counts)
     assert counts["stable"] >= MIN_EACH_KIND and counts["unstable"] >= MIN_EACH_KIND, counts
     assert counts["certified_below"] >= MIN_CERTIFIED_SHARE * counts["stable"]  # the engine is not vacuous
