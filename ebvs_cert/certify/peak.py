@@ -19,7 +19,7 @@ import scipy.optimize
 
 from .ltv import ATOL, RTOL, PeriodicSystem, floquet, transition_grid
 
-__all__ = ["PeakToPeak", "peak_to_peak_gain", "refine_peak", "simulate_worst_case"]
+__all__ = ["PeakToPeak", "best_direction_2d", "peak_to_peak_gain", "refine_peak", "simulate_worst_case"]
 
 
 @dataclass(frozen=True)
@@ -89,6 +89,60 @@ def _directions(n: int, count: int) -> np.ndarray:
     return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
+def best_direction_2d(H: np.ndarray, w: np.ndarray) -> tuple[float, np.ndarray]:
+    """max over unit c in the plane of F(c) = sum_j w_j |h_j . c|, exactly.
+
+    With c = (cos phi, sin phi), F is pi-periodic; between consecutive zeros of the terms
+    (phi where h_j . c = 0) every sign is fixed, so F = g . c with g = sum_j s_j w_j h_j, whose
+    largest value on that arc is |g| if g points into it, else at an end. Crossing a zero flips
+    one sign, so the g of every arc is a cumulative sum: O(R log R) for R rows.
+
+    Parameters
+    ----------
+    H : numpy.ndarray
+        (R, 2) rows h_j.
+    w : numpy.ndarray
+        (R,) weights, >= 0.
+
+    Returns
+    -------
+    tuple
+        The maximum and a unit c attaining it.
+
+    Examples
+    --------
+    >>> val, c = best_direction_2d(np.array([[1.0, 0.0], [0.0, 1.0]]), np.array([1.0, 1.0]))
+    >>> round(val, 12), bool(np.allclose(np.abs(c), 2 ** -0.5))
+    (1.414213562373, True)
+    """
+    keep = (w > 0) & np.any(H != 0, axis=1)
+    H, w = H[keep], w[keep]
+    if not H.shape[0]:
+        return 0.0, np.array([1.0, 0.0])
+    beta = np.mod(np.arctan2(H[:, 1], H[:, 0]) + 0.5 * math.pi, math.pi)  # h_j . c = 0 at phi = beta_j
+    order = np.argsort(beta, kind="stable")
+    zeros = beta[order]
+    start = 0.5 * (zeros[-1] - math.pi + zeros[0])             # inside the arc that wraps past 0
+    u0 = np.array([math.cos(start), math.sin(start)])
+    sgn = np.where(H @ u0 >= 0, 1.0, -1.0)
+    g0 = (sgn * w) @ H
+    flips = -2.0 * (sgn * w)[order, None] * H[order]           # the change of g at each zero
+    g = g0 + np.concatenate([np.zeros((1, 2)), np.cumsum(flips, axis=0)])  # arc k: after k zeros
+    lo = np.concatenate([[start], zeros])                     # arc k spans [lo_k, hi_k]
+    hi = np.concatenate([zeros, [start + math.pi]])
+    ang = np.arctan2(g[:, 1], g[:, 0])
+    inside = np.mod(ang - lo, 2 * math.pi) <= hi - lo
+    at = np.where(inside, ang, 0.0)
+    val = np.where(inside, np.hypot(g[:, 0], g[:, 1]), -np.inf)
+    for end in (lo, hi):                                      # the ends, where g does not point in
+        v = g[:, 0] * np.cos(end) + g[:, 1] * np.sin(end)
+        better = v > val
+        val, at = np.where(better, v, val), np.where(better, end, at)
+    k = int(np.argmax(val))
+    c = np.array([math.cos(at[k]), math.sin(at[k])])
+    return float(np.abs(H @ c) @ w), c
+
+
 def peak_to_peak_gain(sys: PeriodicSystem, b: np.ndarray | None = None, n_r: int = 480,
                       n_t: int = 24, n_dirs: int = 24) -> PeakToPeak:
     """sup_t max_{||c||=1} int_0^inf |c^T Phi(t, t - tau) b| dtau by trapezoid quadrature.
@@ -97,7 +151,7 @@ def peak_to_peak_gain(sys: PeriodicSystem, b: np.ndarray | None = None, n_r: int
     ||M_t^k|| < 1e-10. A coarse pass (``n_t`` times, ``n_dirs`` directions,
     n_r / 4 points per period) locates the worst (t, c); a fine pass with
     ``n_r`` points per period refines t over the neighbouring coarse cell and c
-    by a local search.
+    by a local search (exact in the plane, :func:`best_direction_2d`; Nelder-Mead above).
 
     Parameters
     ----------
@@ -156,6 +210,8 @@ def peak_to_peak_gain(sys: PeriodicSystem, b: np.ndarray | None = None, n_r: int
         c0 = best[2] if best[0] > 0 else dirs[d]
         if n == 1:
             val, c = -negF(np.ones(1)), np.ones(1)
+        elif n == 2:
+            val, c = best_direction_2d(Hk, wk)
         else:
             res = scipy.optimize.minimize(negF, c0, method="Nelder-Mead",
                                           options={"xatol": 1e-9, "fatol": 1e-13, "maxiter": 200})

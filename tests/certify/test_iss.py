@@ -131,3 +131,28 @@ def test_bang_bang_state_matches_a_forward_simulation():
         rtol=1e-10, atol=1e-12, max_step=1e-3)
     assert np.allclose(x, fwd.y[:, -1], rtol=1e-5, atol=1e-7)
     assert c @ x > 0
+
+
+#: Random planar row sets for the exact direction search, and the brute-force grid it must match.
+DIRECTION_CASES = 50
+DIRECTION_GRID = 5_001
+
+
+def test_best_direction_2d_matches_a_dense_grid():
+    """max_c sum w_j |h_j . c| over unit c: never below a dense grid of directions, and above it
+    by no more than the grid's Lipschitz slack (half a step of sum w_j |h_j|)."""
+    from ebvs_cert.certify.peak import best_direction_2d
+
+    rng = np.random.default_rng(11)
+    phi = np.linspace(0.0, np.pi, DIRECTION_GRID)
+    U = np.stack([np.cos(phi), np.sin(phi)])
+    for _ in range(DIRECTION_CASES):
+        R = int(rng.integers(1, 300))
+        H = rng.normal(size=(R, 2)) * (rng.random((R, 1)) < 0.9)  # some zero rows
+        w = rng.random(R) * (rng.random(R) < 0.95)                 # some zero weights
+        val, c = best_direction_2d(H, w)
+        grid = float(((np.abs(H @ U)) * w[:, None]).sum(axis=0).max())
+        slack = float((w * np.linalg.norm(H, axis=1)).sum()) * (phi[1] - phi[0]) / 2
+        assert np.linalg.norm(c) == pytest.approx(1.0, abs=1e-12)
+        assert float(np.abs(H @ c) @ w) == pytest.approx(val, rel=1e-12, abs=1e-15)
+        assert grid - 1e-12 * max(1.0, grid) <= val <= grid + slack + 1e-12
