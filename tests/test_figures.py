@@ -208,6 +208,27 @@ def test_robust_limits_keep_the_bulk_and_count_the_rest():
     assert robust_limits([np.nan]) == (-1.0, 1.0, 0)
 
 
+def test_values_past_the_fence_but_inside_the_padding_are_not_off_scale():
+    """A flat series (zero bulk span) with a few values just past it: the padded limits hold
+    them, so none is counted off scale and the panel's note has nothing to point at (a clean
+    CI run's latency panel: 'All-NaN slice' in clip_axis)."""
+    import matplotlib.pyplot as plt
+
+    from ebvs_cert.sim.plots import clip_axis
+
+    v = np.r_[np.full(1190, 0.02), 0.021, 0.03, 0.05]
+    lo, hi, n = robust_limits(v)
+    assert n == 0 and lo < 0.02 and hi > 0.05
+    fig, ax = plt.subplots()
+    ax.plot(np.arange(v.size), v)
+    assert clip_axis(ax, np.arange(v.size), [v], "ms", what="windows") == 0
+    far = np.r_[v, 5.0]
+    lo, hi, n = robust_limits(far)
+    assert n == 1 and hi < 5.0
+    assert clip_axis(ax, np.arange(far.size), [far], "ms", what="windows") == 1
+    plt.close(fig)
+
+
 # ------------------------------------------------------------------ design
 def test_design_figure_is_labelled_and_leaves_pyplot_alone(paper, tmp_path, monkeypatch):
     from matplotlib.figure import Figure

@@ -69,7 +69,9 @@ def robust_limits(values: Sequence[float] | np.ndarray, fence: float = 1.0, pad:
     inside = v[(v >= q_lo - fence * span) & (v <= q_hi + fence * span)]
     lo, hi = float(inside.min()), float(inside.max())
     margin = pad * (hi - lo) if hi > lo else max(abs(hi), 1.0) * pad
-    return lo - margin, hi + margin, int(len(v) - len(inside))
+    lo, hi = lo - margin, hi + margin
+    # counted against the padded limits: a value past the fence but within the padding is drawn
+    return lo, hi, int(np.count_nonzero((v < lo) | (v > hi)))
 
 
 def clip_axis(ax: Any, t: np.ndarray, values: Sequence[np.ndarray], unit: str = "",
