@@ -25,7 +25,7 @@ from .ltv import PeriodicSystem, require_trig
 from .trigsdp import TrigPoly, gram_lower_bound
 
 __all__ = ["LyapunovCertificate", "periodic_matrix", "solve_status", "decay_poly", "verify_lyapunov",
-           "VERIFY_GRID", "SOLVER", "SOLVER_OPTIONS"]
+           "VERIFY_GRID", "SOLVER", "SOLVER_OPTIONS", "system_on_grid"]
 
 #: Points per period of the independent grid verification.
 VERIFY_GRID = 4096
@@ -258,11 +258,25 @@ _SPOT_CHECKS = 5
 _SPOT_RTOL = 1e-12
 
 
-def _system_on_grid(sys: PeriodicSystem, times: np.ndarray) -> np.ndarray:
+def system_on_grid(sys: PeriodicSystem, times: np.ndarray) -> np.ndarray:
     """A(t) at ``times`` from the system's own callable ``sys.A``, never from its trig coefficients.
 
     One call on the whole array when the callable broadcasts (shape (len(times), n, n), equal to
     one-at-a-time calls at a few spread times); otherwise, or if anything differs, point by point.
+    The independent side of every grid verification (``PeriodicSystem.A_grid`` uses the
+    Fourier coefficients when the system has them).
+
+    Parameters
+    ----------
+    sys : PeriodicSystem
+        The system.
+    times : numpy.ndarray
+        Times [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (len(times), n, n).
     """
     n, N = sys.n, len(times)
     evaluate: Callable[[Any], Any] = sys.A  # documented for one time; tried on the whole array
@@ -339,7 +353,7 @@ def verify_lyapunov(
     theta = np.arange(n_grid) * (2 * math.pi / n_grid)
     Pg = Pm(theta)
     dPg = P.derivative().to_trig_matrix()(theta) * w
-    Ag = _system_on_grid(sys, theta / w)
+    Ag = system_on_grid(sys, theta / w)
     Lg = -(np.transpose(Ag, (0, 2, 1)) @ Pg + Pg @ Ag + dPg + 2 * alpha * Pg)
     Lg = 0.5 * (Lg + np.transpose(Lg, (0, 2, 1)))
     margin_grid = float(np.linalg.eigvalsh(Lg)[:, 0].min())

@@ -33,7 +33,7 @@ import cvxpy as cp
 import numpy as np
 
 from ..exceptions import CertificationError
-from .certificate import periodic_matrix, solve_status
+from .certificate import periodic_matrix, solve_status, system_on_grid
 from .fourier import TrigMatrix
 from .ltv import PeriodicSystem, floquet, require_trig
 from .peak import PeakToPeak, peak_to_peak_gain, refine_peak, simulate_worst_case
@@ -244,7 +244,7 @@ class _EllipsoidProblem:
         th = np.arange(ELLIPSOID_GRID) * (2 * math.pi / ELLIPSOID_GRID)
         Pg = P.to_trig_matrix()(th)
         dPg = P.derivative().to_trig_matrix()(th) * self.w
-        Ag = np.stack([self.sys.A(x / self.w) for x in th])
+        Ag = system_on_grid(self.sys, th / self.w)
         TL = -(np.transpose(Ag, (0, 2, 1)) @ Pg + Pg @ Ag + dPg + beta * Pg)
         TR = -(Pg @ self.b)
         BR = np.full((len(th), 1, 1), float(beta))

@@ -127,7 +127,7 @@ def independent_check(sys, cert, points=20_000, h=1e-6):
     ts = (np.arange(points) + 0.5) * T / points
     P = cert.P(ts)
     dP = (cert.P(ts + h) - cert.P(ts - h)) / (2 * h)
-    A = sys.A_grid(ts)  # the lambdified matrix on the whole grid (not its Fourier coefficients)
+    A = np.stack([sys.A(float(x)) for x in ts])  # the lambdified matrix (A_grid would use the Fourier form)
     D = dP + np.swapaxes(A, 1, 2) @ P + P @ A + 2 * cert.alpha * P
     D = 0.5 * (D + np.swapaxes(D, 1, 2))
     scale = float(np.max(np.linalg.norm(P, 2, axis=(1, 2))))
