@@ -110,10 +110,15 @@ def derivatives(f: sp.Expr, n: int = 3) -> list[sp.Expr]:
     list of sympy.Expr
         [f, f', ..., f^(n)].
     """
+    return list(_derivatives(f, n))
+
+
+@lru_cache(maxsize=256)
+def _derivatives(f: sp.Expr, n: int) -> tuple[sp.Expr, ...]:
     out = [f]
     for _ in range(n):
         out.append(sp.diff(out[-1], U))
-    return out
+    return tuple(out)
 
 
 def lambdify_u(expr: sp.Expr) -> Callable[[Any], np.ndarray]:
@@ -132,6 +137,12 @@ def lambdify_u(expr: sp.Expr) -> Callable[[Any], np.ndarray]:
     callable
         u (array) -> values (complex if ``expr`` has I).
     """
+    return _lambdified_u(expr)
+
+
+@lru_cache(maxsize=256)
+def _lambdified_u(expr: sp.Expr) -> Callable[[Any], np.ndarray]:
+    """:func:`lambdify_u`, generated once per expression (the design search asks again and again)."""
     expr = expr.replace(sp.DiracDelta, lambda *args: sp.S.Zero)
     fn = sp.lambdify(U, expr, "numpy")
     return lambda s: np.asarray(fn(s) + 0 * np.asarray(s), dtype=complex if expr.has(sp.I) else float)
@@ -158,42 +169,43 @@ def check_profile_smooth(f: sp.Expr, lo: float, hi: float, order: int = 3) -> No
     ProfileError
         If f or one of its derivatives has a pole, a kink or a jump in [lo, hi], or is complex.
     """
+    problem = _smoothness_problem(f, float(lo), float(hi), int(order))
+    if problem is not None:
+        raise ProfileError(problem)
+
+
+@lru_cache(maxsize=256)
+def _smoothness_problem(f: sp.Expr, lo: float, hi: float, order: int) -> str | None:
+    """Why f is not C^order on [lo, hi] (None if it is); checked once per profile and range."""
     interval = sp.Interval(lo, hi)
     for n, d in enumerate(derivatives(f, order)):
         for atom in d.atoms(*_NONSMOOTH):
             if isinstance(atom, (sp.floor, sp.ceiling, sp.frac, sp.Piecewise)):
-                raise ProfileError(
-                    f"profile {f} has a piecewise part ({atom.func.__name__}); the bounds of "
-                    "Theorem 1 need f to be C^3 on the range the kernel sees"
-                )
+                return (f"profile {f} has a piecewise part ({atom.func.__name__}); the bounds of "
+                        "Theorem 1 need f to be C^3 on the range the kernel sees")
             zeros = sp.solveset(atom.args[0], U, domain=interval)
             if zeros != sp.EmptySet:
-                raise ProfileError(
-                    f"profile {f} is not C^3 on [{lo}, {hi}]: its derivative of order {n} "
-                    f"jumps where {atom.args[0]} = 0 ({zeros}); move the kernel or the range"
-                )
+                return (f"profile {f} is not C^3 on [{lo}, {hi}]: its derivative of order {n} "
+                        f"jumps where {atom.args[0]} = 0 ({zeros}); move the kernel or the range")
         try:
             dom = continuous_domain(d, U, interval)
         except (NotImplementedError, ValueError, TypeError):
             dom = interval
         if dom != interval:
-            raise ProfileError(
-                f"profile {f} is not C^3 on [{lo}, {hi}]: derivative of order {n} "
-                f"is continuous only on {dom}"
-            )
+            return (f"profile {f} is not C^3 on [{lo}, {hi}]: derivative of order {n} "
+                    f"is continuous only on {dom}")
     grid = np.linspace(lo, hi, 2049)
     for n, d in enumerate(derivatives(f, order)):
         fn = sp.lambdify(U, d.replace(sp.DiracDelta, lambda *a: sp.S.Zero), "numpy")
         with np.errstate(all="ignore"):
             vals = np.asarray(fn(grid.astype(complex)) + 0 * grid)
         if np.iscomplexobj(vals) and np.any(np.abs(vals.imag) > 0):
-            raise ProfileError(f"profile {f} takes complex values on [{lo}, {hi}]")
+            return f"profile {f} takes complex values on [{lo}, {hi}]"
         if not np.all(np.isfinite(vals.real)):
             bad = grid[~np.isfinite(vals.real)][0]
-            raise ProfileError(
-                f"profile {f} (derivative of order {n}) is not finite at u = {bad:g} "
-                f"within [{lo}, {hi}]"
-            )
+            return (f"profile {f} (derivative of order {n}) is not finite at u = {bad:g} "
+                    f"within [{lo}, {hi}]")
+    return None
 
 
 def sup_abs(expr: sp.Expr, lo: float, hi: float, n_grid: int = 4097) -> float:
