@@ -66,9 +66,18 @@ COSTLY_FIXTURE_TESTS = (
 
 
 def pytest_collection_modifyitems(config, items):
+    heavy = set()
     for item in items:
         path = Path(str(item.fspath)).resolve().relative_to(ROOT).as_posix()
         if path.startswith(EVENT_KERNEL_TESTS):
             item.add_marker(pytest.mark.xdist_group("event-kernels"))
+            heavy.add(item.nodeid)
         elif path in COSTLY_FIXTURE_TESTS:
             item.add_marker(pytest.mark.xdist_group(path))
+            heavy.add(item.nodeid)
+        if item.get_closest_marker("slow"):
+            heavy.add(item.nodeid)
+    # longest first (pytest-xdist hands out work in this order): the slow tests and the pinned
+    # groups start at once, and the many short tests fill the gaps at the end, so that neither
+    # worker waits idle while the other finishes a long unit
+    items.sort(key=lambda item: item.nodeid not in heavy)
