@@ -10,12 +10,12 @@ the runtime).
 
 from .counting import CountResult, count_arrays, count_arrays_numpy, count_file
 from .header import SENSOR_SIZES, detect_format, read_header
-from .readers import RawReader, StreamStats, decode_words, event_info, open_events
+from .readers import RawReader, StreamStats, decode_words, event_info, open_events, readonly_words
 from .streaming import evt3_stream_count, evt3_time_span, stream_count
 from .types import EVENT_DTYPE, KernelBox, kernel_lut, setup_kernels
 from .writers import encode_evt3, write_aedat4, write_evt3
 
 __all__ = ["EVENT_DTYPE", "KernelBox", "kernel_lut", "setup_kernels", "count_file", "count_arrays",
            "count_arrays_numpy", "CountResult", "open_events", "event_info", "write_evt3", "encode_evt3",
-           "decode_words", "RawReader", "StreamStats", "write_aedat4", "stream_count", "evt3_stream_count",
+           "decode_words", "readonly_words", "RawReader", "StreamStats", "write_aedat4", "stream_count", "evt3_stream_count",
            "evt3_time_span", "detect_format", "read_header", "SENSOR_SIZES"]

@@ -34,7 +34,7 @@ from .header import CHUNK_BYTES, detect_format, read_header
 from .types import EVENT_DTYPE
 
 __all__ = ["StreamStats", "RawReader", "Aedat4Reader", "GenericReader", "EventReader", "decode_words",
-           "open_events", "event_info"]
+           "readonly_words", "open_events", "event_info"]
 
 # format: (decoder, word dtype, events per word at most, state size)
 _DECODERS: dict[str, tuple[Callable[..., int], str, int, int]] = {
@@ -154,6 +154,37 @@ class RawReader:
         self.stats.corrupt = int(st[-1])
 
 
+def readonly_words(words: np.ndarray, dtype: Any) -> np.ndarray:
+    """``words`` as read-only C-contiguous words of ``dtype``, as the file readers pass them.
+
+    The compiled kernels then have one specialisation each (a writable, strided or other-typed
+    array would compile, and cache, a second one). Words already in that form are returned as
+    they are; others are converted (a copy only when the layout or type differs).
+
+    Parameters
+    ----------
+    words : numpy.ndarray
+        RAW words.
+    dtype : numpy dtype or str
+        The format's word type (``uint16`` for EVT 3.0, ``uint32`` for EVT 2.x).
+
+    Returns
+    -------
+    numpy.ndarray
+        Read-only, C-contiguous, of ``dtype``.
+
+    Examples
+    --------
+    >>> w = readonly_words(np.arange(4), np.uint16)
+    >>> w.dtype.name, w.flags.writeable, readonly_words(w, np.uint16) is w
+    ('uint16', False, True)
+    """
+    if words.flags.writeable or not words.flags.c_contiguous or words.dtype != np.dtype(dtype):
+        words = np.ascontiguousarray(words, dtype).view()
+        words.flags.writeable = False
+    return words
+
+
 def decode_words(fmt: str, words: np.ndarray, st: np.ndarray, width: int, height: int,
                  bufs: tuple[np.ndarray, ...] | None = None) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
     """Decode one chunk of RAW words with the state ``st`` carried across chunks.
@@ -180,10 +211,7 @@ def decode_words(fmt: str, words: np.ndarray, st: np.ndarray, width: int, height
         The output buffers, to pass back so that they are allocated once per stream.
     """
     dec, dtype, per_word, _ = _DECODERS[fmt]
-    if words.flags.writeable or not words.flags.c_contiguous or words.dtype != np.dtype(dtype):
-        # read-only C-contiguous words, as the file readers pass: one compiled decoder, not two
-        words = np.ascontiguousarray(words, dtype).view()
-        words.flags.writeable = False
+    words = readonly_words(words, dtype)  # one compiled decoder per format
     cap = len(words) * per_word
     if bufs is None or bufs[0].shape[0] < cap:
         bufs = tuple(np.empty(cap, np.int64) for _ in range(4))

@@ -13,7 +13,15 @@ from collections.abc import Iterable, Iterator
 
 import numpy as np
 
-from ..events import KernelBox, decode_words, evt3_stream_count, evt3_time_span, kernel_lut, stream_count
+from ..events import (
+    KernelBox,
+    decode_words,
+    evt3_stream_count,
+    evt3_time_span,
+    kernel_lut,
+    readonly_words,
+    stream_count,
+)
 from ..exceptions import ConfigError
 
 __all__ = ["StreamingCounter", "Window"]
@@ -168,9 +176,7 @@ class StreamingCounter:
         """
         if not len(words):
             return
-        # one compiled specialisation: read-only C-contiguous uint16 words, as the file readers pass
-        words = np.ascontiguousarray(words, np.uint16).view()
-        words.flags.writeable = False
+        words = readonly_words(words, np.uint16)  # one compiled specialisation of the counter
         t0 = self.t0
         if t0 is None:
             t0 = self._find_t0(words, st)
