@@ -12,6 +12,8 @@ from hypothesis import strategies as st
 from ebvs_cert.events import EVENT_DTYPE, KernelBox, count_arrays_numpy, count_file, decode_words
 from ebvs_cert.events.evt3 import N_STATE, ST_BAD
 
+from .window_bound import bounded_window
+
 DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
 EVT3 = DATA / "evt3_sample.raw"
 HEADER = b"% evt 3.0\n% format EVT3;height=720;width=1280\n% end\n"
@@ -128,8 +130,8 @@ def test_fused_counts_match_the_oracle(tmp_path, words, window):
     f.write_bytes(HEADER + np.asarray(words, "<u2").tobytes())
     ref, corrupt = oracle_decode(words)
     ref = as_events(ref)
-    if len(ref):  # at most 2**16 windows (a random TIME_HIGH jump is up to 16.7 s: 16.7 M 1-us windows)
-        window *= -(-((int(ref["t"].max()) - int(ref["t"][0])) // window + 1) // (1 << 16))
+    if len(ref):
+        window = bounded_window(ref["t"][0], ref["t"].max(), window)
     kernels = [KernelBox(0, 0, 40, 720), KernelBox(0, 0, 1280, 720)]
     # the oracle's events may step back in time (a real stream's TIME_LOW does); count_file
     # keeps the file order, as count_arrays_numpy does on the same events

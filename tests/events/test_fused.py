@@ -13,6 +13,8 @@ from ebvs_cert.events.evt3 import N_STATE, ST_HAVE, evt3_advance
 from ebvs_cert.events.evt3_table import Evt3Tables
 from ebvs_cert.events.fused import evt3_count
 
+from .window_bound import bounded_window
+
 DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
 EVT3 = DATA / "evt3_sample.raw"
 HEADER = b"% evt 3.0\n% format EVT3;height=720;width=1280\n% end\n"
@@ -36,20 +38,13 @@ def test_real_recording_two_kernels_any_chunking(threads, t0_us):
         same(count_file(EVT3, kernels, 500, t0_us=t0_us, threads=threads, chunk_bytes=chunk), ref)
 
 
-#: Windows a random-words example counts at most: random TIME_HIGH words jump up to 16.7 s, which
-#: at a 1 us window is 16.7 M rows per kernel (hundreds of MB of counts, page faults dominating the
-#: test); such an example is counted at the smallest multiple of its window within this bound.
-MAX_ROWS = 1 << 16
-
-
-def bounded_window(words, window, t0_us=None):
-    """``window``, or its smallest multiple that keeps the counts within MAX_ROWS rows."""
+def words_window(words, window, t0_us=None):
+    """``window`` bounded in rows (:func:`.window_bound.bounded_window`) over the words' events."""
     ev, _ = decode_words("evt3", np.asarray(words, np.uint16), np.zeros(N_STATE, np.int64), 1280, 720)
     if not len(ev):
         return window
     start = int(ev["t"][0]) if t0_us is None else min(t0_us, int(ev["t"].min()))
-    rows = (int(ev["t"].max()) - start) // window + 1
-    return window * -(-rows // MAX_ROWS)
+    return bounded_window(start, ev["t"].max(), window)
 
 
 def words_file(tmp_path, words):
@@ -80,7 +75,7 @@ _word = st.one_of(
 def test_fused_matches_decoder_on_random_words(tmp_path, words, window, t0, nk):
     f = words_file(tmp_path, words)
     kernels = [KernelBox(600, 300, 40, 40), KernelBox(620, 310, 60, 30), KernelBox(0, 0, 1280, 720)][:nk]
-    window = bounded_window(words, window, t0)
+    window = words_window(words, window, t0)
     ref = count_file(f, kernels, window, t0_us=t0, method="numpy")
     for threads, chunk in ((1, 1024), (2, 1024), (2, 3000), (1, 1 << 20)):
         same(count_file(f, kernels, window, t0_us=t0, threads=threads, chunk_bytes=chunk), ref)
