@@ -89,16 +89,16 @@ def _random_periodic(rng, N, n, p):
 
 
 def _brute_sums(A, B, d, C, steps):
-    """sum_s |c^T Phi(k, k - s) B_{k-s-1}| d over a long past, step by step (no lifting)."""
+    """sum_s |c^T Phi(k, k - s) B_{k-s-1}| d over a long past, step by step (no lifting): every
+    step k of the period and every row c at once, one step of the past at a time."""
     N = A.shape[0]
+    ks = np.arange(N)
+    W = np.repeat(C[None, :, :], N, axis=0).astype(float)  # (N, rows, n): c^T Phi(k, k - s)
     out = np.zeros((N, C.shape[0]))
-    for k in range(N):
-        for c in range(C.shape[0]):
-            w = C[c].copy()
-            for s in range(steps):
-                j = (k - 1 - s) % N
-                out[k, c] += np.abs(w @ B[j]) @ d
-                w = w @ A[j]
+    for s in range(steps):
+        j = (ks - 1 - s) % N
+        out += np.abs(W @ B[j]) @ d
+        W = W @ A[j]
     return out
 
 

@@ -136,6 +136,10 @@ MIN_CERTIFIED_SHARE = 0.75
 #: Each chunk holds at least this many stable and this many unstable systems (so the 500 hold
 #: at least 100 of each).
 MIN_EACH_KIND = 10
+#: Tolerances of the sweep's Floquet oracle: its rates differ from the default tolerances'
+#: (1e-11, 1e-13) by at most 8e-9 relative on the sweep's systems, far inside the 0.1 % to 20 %
+#: by which a probe rate is drawn above alpha_star, and they take 40 % less time.
+SWEEP_RTOL, SWEEP_ATOL = 1e-9, 1e-12
 
 
 def _sweep_system(random_trig_system, k):
@@ -144,7 +148,7 @@ def _sweep_system(random_trig_system, k):
     systems alone (no chunk waits for another's Floquet analyses)."""
     rng = np.random.default_rng([SOUNDNESS_SEED, k])
     sys = random_trig_system(rng, 2 + k % 3)
-    fl = floquet(sys)
+    fl = floquet(sys, rtol=SWEEP_RTOL, atol=SWEEP_ATOL)
     above = fl.rate * (1.0 + rng.uniform(0.001, 0.2)) + 1e-6 if fl.stable else None
     return sys, fl, above
 

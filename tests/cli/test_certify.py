@@ -96,7 +96,15 @@ def test_stability_map_cli(tmp_path, capsys):
     assert rc == 0 and out.exists() and d["grid"] == 5
 
 
-def test_robust_cli(capsys, tmp_path):
+def test_robust_cli(capsys, tmp_path, monkeypatch):
+    """The command's plumbing: the box, the proved region, the sampled one through the default
+    executor and the store. The proved region runs without its Nelder-Mead search and its
+    simulated comparison (8 of its 10 s): tests/certify/test_roa.py checks both in full."""
+    import ebvs_cert.cli.certify as cli_certify
+    from ebvs_cert.certify.roa import certify_region
+
+    monkeypatch.setattr(cli_certify, "certify_region",
+                        lambda setup: certify_region(setup, max_evals=0, simulate=False))
     store = tmp_path / "store"
     rc, d = run_json(capsys, "robust", "--roa", "--samples", "1", "--store", str(store), "--json")
     assert rc == 0 and d["box"]["certified"] and d["roa_certified"]["ball_radius"] > 0
