@@ -41,17 +41,28 @@ def test_box_certificate_covers_switching_parameters(paper, box):
     lam = rng.uniform(size=(len(switch_times) + 1, 4))
     lam /= lam.sum(1, keepdims=True)
 
-    def A(t):
-        i = np.searchsorted(switch_times, t)
+    def A_piece(mid, t):
+        """A(t) of the piece holding the time mid (the piece's constants held to its end)."""
+        i = np.searchsorted(switch_times, mid)
         if i % 2:  # alternate between a vertex and a random convex combination
             return corners[choice[i]].A(t)
         return sum(w * c.A(t) for w, c in zip(lam[i], corners))
 
     ts = np.linspace(0, 8, 801)
+    edges = np.concatenate([[0.0], switch_times, [8.0]])
     for x0 in ([0.05, 0.0], [0.0, 0.1], [-0.03, 0.07]):
-        sol = scipy.integrate.solve_ivp(lambda t, x: A(t) @ x, (0, 8), x0, t_eval=ts, max_step=0.005,
-                                        rtol=1e-10, atol=1e-12)
-        V = np.einsum("ti,tij,tj->t", sol.y.T, cert.P_of_t(ts), sol.y.T)
+        # piece by piece between the switching times, where A(t) is smooth
+        y, xs = np.asarray(x0, float), []
+        for lo, hi in zip(edges[:-1], edges[1:]):
+            inside = ts[(ts >= lo) & (ts < hi)]
+            mid = 0.5 * (lo + hi)
+            sol = scipy.integrate.solve_ivp(lambda t, x, m=mid: A_piece(m, t) @ x, (lo, hi), y,
+                                            t_eval=np.concatenate([inside, [hi]]), rtol=1e-10, atol=1e-12)
+            xs.append(sol.y[:, :-1].T)
+            y = sol.y[:, -1]
+        X = np.concatenate(xs + [y[None, :]])  # the last sample, t = 8, is the last piece's end
+        assert X.shape == (len(ts), 2)
+        V = np.einsum("ti,tij,tj->t", X, cert.P_of_t(ts), X)
         assert np.all(V * np.exp(2 * cert.rate * ts) <= V[0] * (1 + 1e-6))
 
 
