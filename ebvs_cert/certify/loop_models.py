@@ -41,6 +41,7 @@ from ..exceptions import CertificationError, ConfigError
 from ..model.estimator import estimator_bounds
 from ..model.profile import MotionEnvelope
 from ..setup import Plant, Setup
+from .between import between_instants
 from .discrete import DiscreteCertificate, max_discrete_rate
 from .hybrid import PlantLoop
 from .peak_sums import peak_sums
@@ -82,6 +83,10 @@ class PeakGain:
     """sup ||(x, v)|| over the directions computed (a lower bound of the exact)."""
     state_upper: float
     """Upper bound of sup ||(x, v)||: the direction grid's factor 1 / cos(pi / D) and the remainder."""
+    velocity_lower: float
+    """sup |v| from the exact sum [m/s] (the direction (0, 1) of the grid)."""
+    velocity_upper: float
+    """That plus the certified bound on the remainder [m/s]."""
     periods: int
     """Past periods summed exactly."""
 
@@ -119,6 +124,8 @@ def discrete_peak_gain(A: np.ndarray, B: np.ndarray, d: np.ndarray, kappa: float
     PeakGain
     """
     N, n, _ = A.shape
+    if directions < 2 or directions % 2:
+        raise ConfigError(f"directions must be even and >= 2 (the grid holds (0, 1)), got {directions}")
     A = np.ascontiguousarray(A, dtype=float)
     B = np.ascontiguousarray(B, dtype=float)
     d = np.asarray(d, float)
@@ -134,7 +141,9 @@ def discrete_peak_gain(A: np.ndarray, B: np.ndarray, d: np.ndarray, kappa: float
     pos, st = float(total[:, directions].max()), float(total[:, :directions].max())
     pos_up = float((total + tail)[:, directions].max())
     st_up = float((total / math.cos(math.pi / (2 * directions)) + tail)[:, :directions].max())
-    return PeakGain(pos, pos_up, st, st_up, int(periods))
+    iv = directions // 2  # angle pi / 2: the row (0, 1, 0, ...)
+    vel, vel_up = float(total[:, iv].max()), float((total + tail)[:, iv].max())
+    return PeakGain(pos, pos_up, st, st_up, vel, vel_up, int(periods))
 
 
 @dataclass(frozen=True)
@@ -166,6 +175,10 @@ class LoopCertificate:
     running_phase: dict[str, Any] | None = None
     """Sampled: the grid phase the simulator and the runtime run (their reference clock starts
     at the first window, so phi = 0), its exact and certified rate, and why."""
+    between: dict[str, Any] | None = None
+    """Sampled: the motion inside the windows (:func:`~ebvs_cert.certify.between.between_instants`):
+    the transient constant for every t (worst over the phases) and the worst-case |x| at every
+    instant (at the phase of the radii)."""
 
     def to_dict(self) -> dict[str, Any]:
         """The certificate as plain data (the CLI's JSON).
@@ -180,7 +193,7 @@ class LoopCertificate:
                 if self.certified and self.certified_rate is not None else None,
                 "kappa": self.kappa, "status": self.status, "covers": self.covers, "cases": list(self.cases),
                 "iss": self.iss, "notes": list(self.notes), "seconds": self.seconds,
-                "running_phase": self.running_phase}
+                "running_phase": self.running_phase, "between_instants": self.between}
 
 
 def _iss(setup: Setup, A: np.ndarray, B: np.ndarray, cert: DiscreteCertificate) -> dict[str, Any] | None:
@@ -401,6 +414,7 @@ def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int
             iss_out["phase"] = worst_phase
             iss_out["note"] += "; at the phase of the worst rate"
         sec["iss"] = time.perf_counter() - t1
+    between = _between(loop, results, worst_phase, iss_out)
     cases, notes = [], []
     for ph in sorted(results):
         orb, cert, _ = results[ph]
@@ -433,7 +447,41 @@ def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int
     sec["total"] = time.perf_counter() - t0
     return LoopCertificate("sampled", exact, all_ok and not notes, cert_rate if not notes else None, kappa,
                            status, covers, tuple(cases), iss_out, tuple(dict.fromkeys(notes)), sec,
-                           _running_phase(loop, results))
+                           _running_phase(loop, results), between)
+
+
+def _between(loop: SampledLoop, results: dict[float, Any], worst_phase: float,
+             iss_out: dict[str, Any] | None) -> dict[str, Any] | None:
+    """The motion inside the windows: the transient constant for every t (the worst over the
+    certified phases) and, at the phase of the radii, the worst-case |x| at every instant."""
+    kappas: list[float] = []
+    gains: list[float] = []
+    for ph in sorted(results):
+        orb, cert, _ = results[ph]
+        if not cert.certified:
+            return None
+        b = between_instants(loop, orb, cert.kappa, cert.alpha)
+        kappas.append(math.inf if b.kappa is None else b.kappa)
+        gains.append(b.gain)
+    out: dict[str, Any] = {"kappa": max(kappas), "gain": max(gains), "position_upper": None,
+                           "note": "||(x, v)(t) - orbit|| <= kappa e^{-alpha (t - t0)} ||z(t0) - z*|| for every t, "
+                                   "inside the windows too (gain: the largest ||d(x, v)(t_k + tau)|| / ||dz_k||)"}
+    if iss_out is not None and "velocity_upper" in iss_out:
+        eb = iss_out["error_bound"]
+        if eb.get("source") == "setup.iss":
+            d = np.array([eb["eps_q"], eb["eps_l"]])
+        else:  # the error fed back: Theorem 1's bound plus twice the bounded residual sequence's
+            d = np.array([eb["eps_q"] + 2 * eb["per_count_q"] * eb["counts_q"],
+                          eb["eps_l"] + 2 * eb["per_count_l"] * eb["counts_l"]])
+        orb, cert, _ = results[worst_phase]
+        b = between_instants(loop, orb, cert.kappa, cert.alpha, iss_out["position_upper"],
+                             iss_out["velocity_upper"], d)
+        out["position_upper"] = b.position_upper
+        out["dx_dv0_max"], out["dx_du_max"] = b.dx_dv0_max, b.dx_du_max
+        out["phase"] = worst_phase
+        out["note"] += ("; position_upper: |x - x*| at every instant, from the worst cases of |dx| and |dv| at "
+                        "the window instants and the command's deviation, at the phase of the radii")
+    return out
 
 
 def _running_phase(loop: SampledLoop, results: dict[float, Any]) -> dict[str, Any]:

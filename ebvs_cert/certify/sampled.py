@@ -88,6 +88,10 @@ class SampledOrbit:
     """What the model does not cover here: median ties, stiction, the switch's high-gain zone."""
     selected: np.ndarray | None = field(default=None, repr=False)
     """(N, 2) the windows the medians of x xdot and xdot selected at each instant (0: the newest)."""
+    du: np.ndarray | None = field(default=None, repr=False)
+    """(N, n) the gradient of each window's command in the state (zero where it saturates)."""
+    dud: np.ndarray | None = field(default=None, repr=False)
+    """(N, 2) the gradient of each window's command in the errors of (xv_hat, v_hat)."""
 
     @property
     def amplitude(self) -> float:
@@ -179,8 +183,8 @@ class SampledLoop:
                 f"choose dt = T / N, e.g. {T / max(N, 1):.9g} s")
         return N
 
-    def step(self, t: float, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, list[str]]:
-        """One window of the loop: estimates, median, command, plant.
+    def command(self, t: float, z: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, list[str]]:
+        """The command of the window starting at t_k: window averages, medians, law (8).
 
         Parameters
         ----------
@@ -191,16 +195,14 @@ class SampledLoop:
 
         Returns
         -------
-        z_next : numpy.ndarray
-            State at t_k + dt.
-        A : numpy.ndarray
-            (n, n) Jacobian of the map.
-        B : numpy.ndarray
-            (n, 2) Jacobian in additive errors of (xv_hat, v_hat).
         u : float
             The command held over the window.
+        du : numpy.ndarray
+            (n,) its gradient in z (zero where it saturates).
+        dud : numpy.ndarray
+            (2,) its gradient in additive errors of (xv_hat, v_hat).
         notes : list of str
-            Ties of the median, stiction, high-gain switch (empty when none).
+            Ties of the median, the switch's high-gain zone, saturation (empty when none).
         """
         m, n, dt = self.median, self.n, self.setup.control.dt
         xs = [float(z[0])] + [float(v) for v in z[2:]]  # x_k, x_{k-1}, ..., x_{k-m}
@@ -232,6 +234,33 @@ class SampledLoop:
         if u_max is not None and abs(u) > u_max:
             u, du, dud = math.copysign(u_max, u), np.zeros(n), np.zeros(2)
             notes.append(f"command saturated at t = {t:.6f} s")
+        return u, du, dud, notes
+
+    def step(self, t: float, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, list[str]]:
+        """One window of the loop: estimates, median, command, plant.
+
+        Parameters
+        ----------
+        t : float
+            The window instant t_k [s].
+        z : numpy.ndarray
+            (n,) the state at t_k.
+
+        Returns
+        -------
+        z_next : numpy.ndarray
+            State at t_k + dt.
+        A : numpy.ndarray
+            (n, n) Jacobian of the map.
+        B : numpy.ndarray
+            (n, 2) Jacobian in additive errors of (xv_hat, v_hat).
+        u : float
+            The command held over the window.
+        notes : list of str
+            Ties of the median, stiction, high-gain switch (empty when none).
+        """
+        n, dt = self.n, self.setup.control.dt
+        u, du, dud, notes = self.command(t, z)
         if z[1] == 0.0:
             raise CertificationError(f"the orbit starts a window at zero velocity (t = {t:.6f} s)")
         x1, v1, Jw, info = self._flow(float(z[0]), float(z[1]), u, dt)
@@ -259,7 +288,7 @@ class SampledLoop:
         lp = self._law_setup.plant  # the law's constants: the plant's, or law_plant's
         lf = np.array([lp.p1_fwd, lp.p2_fwd, lp.p3_fwd])
         lb = np.array([lp.p1_bwd, lp.p2_bwd, lp.p3_bwd])
-        zN, zs, As, Bs, us, flags, sel = period_map(
+        zN, zs, As, Bs, us, flags, sel, dus, duds = period_map(
             float(phase), np.asarray(z, float), self.steps, c.dt, self.median, pf, pb, st.orbit.a, st.orbit.omega,
             c.K, lp.beta, c.switch == "reference", self.sharp_law, -1.0 if c.u_max is None else c.u_max, TIE_TOL,
             HIGH_GAIN, lf, lb)
@@ -281,7 +310,7 @@ class SampledLoop:
                 notes.append(f"command saturated at t = {tk:.6f} s")
             if f & STUCK:
                 notes.append(f"static friction holds the car in the window at t = {tk:.6f} s")
-        return zN, zs, As, Bs, us, notes, sel
+        return zN, zs, As, Bs, us, notes, sel, dus, duds
 
     def initial_state(self, phase: float) -> np.ndarray:
         """The paper's orbit x* = a sin(omega t) sampled at the grid: a starting guess.
@@ -328,7 +357,7 @@ class SampledLoop:
                 raise CertificationError("the sampled loop diverges from the paper's orbit: no periodic orbit")
         res = math.inf
         for _ in range(NEWTON_STEPS):
-            zN, zs, As, Bs, us, notes, sel = self._period_map(phase, z)
+            zN, zs, As, Bs, us, notes, sel, _, _ = self._period_map(phase, z)
             F = zN - z
             res = float(np.max(np.abs(F)))
             if res < NEWTON_TOL:
@@ -341,7 +370,7 @@ class SampledLoop:
         else:
             if res > 1e-8:
                 raise CertificationError(f"no periodic orbit found at phase {phase}: residual {res:.3g}")
-        zN, zs, As, Bs, us, notes, sel = self._period_map(phase, z)
+        zN, zs, As, Bs, us, notes, sel, dus, duds = self._period_map(phase, z)
         M = discrete_monodromy(list(As))
         mult = np.linalg.eigvals(M)
         mult = mult[np.argsort(-np.abs(mult))]
@@ -351,4 +380,4 @@ class SampledLoop:
         dt = self.setup.control.dt
         t = phase + dt * np.arange(self.steps)
         return SampledOrbit(phase, t, zs, us, As, Bs, mult, rate, float(np.max(np.abs(zN - z))),
-                            tuple(dict.fromkeys(notes)), sel)
+                            tuple(dict.fromkeys(notes)), sel, dus, duds)

@@ -128,7 +128,8 @@ def period_map(phase, z0, steps, dt, m, pf, pb, a, w, K, beta, on_reference, sha
     (lf, lb) and ``beta`` (the plant's own constants, or a model of them: a plant-parameter error).
 
     Returns (z_end, zs (N, n), A (N, n, n), B (N, n, 2), u (N,), flags (N,), sel (N, 2): the
-    windows the medians selected, 0 the newest); ``u_max``
+    windows the medians selected, 0 the newest; du (N, n) and dud (N, 2): the command's gradients
+    in the state and in the errors of (xv_hat, v_hat)); ``u_max``
     <= 0 means no limit, ``on_reference`` switches the law on cos(omega t) (else on v_hat),
     ``sharp`` switches by sign (else the tanh blend).
     """
@@ -139,6 +140,8 @@ def period_map(phase, z0, steps, dt, m, pf, pb, a, w, K, beta, on_reference, sha
     us = np.empty(steps)
     flags = np.zeros(steps, np.int64)
     sel = np.zeros((steps, 2), np.int64)
+    dus = np.zeros((steps, n))
+    duds = np.zeros((steps, 2))
     z = z0.copy()
     xs = np.empty(m + 1)
     q = np.empty(m)
@@ -186,9 +189,11 @@ def period_map(phase, z0, steps, dt, m, pf, pb, a, w, K, beta, on_reference, sha
             du[:] = 0.0
             d0 = d1 = 0.0
             fl |= SATURATED
+        dus[k] = du
+        duds[k, 0], duds[k, 1] = d0, d1
         if z[1] == 0.0:
             flags[k] = fl | ZERO_VELOCITY
-            return z, zs, As, Bs, us, flags, sel
+            return z, zs, As, Bs, us, flags, sel, dus, duds
         x1, v1, stuck = _window_flow(z[0], z[1], u, dt, pf, pb, J)
         if stuck:
             fl |= STUCK
@@ -209,4 +214,4 @@ def period_map(phase, z0, steps, dt, m, pf, pb, a, w, K, beta, on_reference, sha
         z = znew
         us[k] = u
         flags[k] = fl
-    return z, zs, As, Bs, us, flags, sel
+    return z, zs, As, Bs, us, flags, sel, dus, duds

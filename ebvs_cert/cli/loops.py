@@ -121,6 +121,10 @@ def print_loop_table(out: dict[str, Any]) -> None:
               f"per window, {i['error_bound']['source']}"
               + (f", residuals <= {i['error_bound']['counts_q']:g}, {i['error_bound']['counts_l']:g} counts"
                  if "counts_q" in i["error_bound"] else "") + ")")
+    b = out.get("between_instants")
+    if b:
+        print(f"inside the windows       kappa {_g(b['kappa'])} (every t, not only the window instants)"
+              + (f"; |x| <= {b['position_upper']:.4g} m at every instant" if b.get("position_upper") else ""))
     for n in out["notes"][:5]:
         print(f"note: {n}")
     print(f"covers: {out['covers']}")

@@ -40,11 +40,14 @@ def test_compiled_period_map_is_the_python_step(paper, switch, m, law_error):
     loop = SampledLoop(paper.replace(control={"switch": switch}), median=m, law_plant=law_plant)
     phase = 0.0013
     z0 = loop.initial_state(phase)
-    zN, zs, As, Bs, us, notes, sel = loop._period_map(phase, z0)
+    zN, zs, As, Bs, us, notes, sel, dus, duds = loop._period_map(phase, z0)
     z, dt = z0.copy(), paper.control.dt
     ref_notes = []
     for k in range(loop.steps):
         assert np.allclose(zs[k], z, rtol=KERNEL_RTOL, atol=1e-15)
+        _, du, dud, _ = loop.command(phase + k * dt, z)
+        assert np.allclose(dus[k], du, rtol=KERNEL_RTOL, atol=KERNEL_RTOL * max(1.0, float(np.max(np.abs(du)))))
+        assert np.allclose(duds[k], dud, rtol=KERNEL_RTOL, atol=1e-15)
         z, A, B, u, nt = loop.step(phase + k * dt, z)
         scale = max(1.0, float(np.max(np.abs(A))))
         assert np.max(np.abs(As[k] - A)) <= KERNEL_RTOL * scale, k
