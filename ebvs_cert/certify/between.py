@@ -46,7 +46,8 @@ from ..model.loop import mode_constants
 from ..setup import Plant
 from .sampled import SampledLoop, SampledOrbit
 
-__all__ = ["window_sensitivity_ranges", "BetweenInstants", "between_instants", "SENSITIVITIES"]
+__all__ = ["window_sensitivity_ranges", "BetweenInstants", "between_instants", "orbit_position_peak",
+           "SENSITIVITIES"]
 
 #: The rows of :func:`window_sensitivity_ranges`.
 SENSITIVITIES = ("dx/dv0", "dx/du", "dv/dv0", "dv/du")
@@ -233,3 +234,36 @@ def between_instants(loop: SampledLoop, orbit: SampledOrbit, kappa: float | None
         pos = float(x_peak) + float(np.max(sv * float(v_peak) + su * U))
     kb = None if kappa is None or alpha is None else float(kappa) * gain * math.exp(float(alpha) * dt)
     return BetweenInstants(gain, kb, pos, float(sv.max()), float(su.max()), float(orbit.phase))
+
+
+def orbit_position_peak(loop: SampledLoop, orbit: SampledOrbit) -> float:
+    """The largest |x| of the orbit at every instant, inside the windows included [m].
+
+    Within a window the position is monotone on each piece (the velocity keeps its sign until
+    a reversal), so the extremes are at the window's ends and at the reversal, where the
+    first piece ends at x0 + c tau_r + v0 / p1 (:class:`~ebvs_cert.model.loop.WindowFlow`).
+
+    Parameters
+    ----------
+    loop : SampledLoop
+        The loop the orbit belongs to.
+    orbit : SampledOrbit
+        Its periodic orbit at one grid phase.
+
+    Returns
+    -------
+    float
+    """
+    x0, v0, u = orbit.z[:, 0], orbit.z[:, 1], orbit.u
+    dt = loop.setup.control.dt
+    fwd = v0 > 0
+    pf, pb = mode_constants(loop.setup.plant, True), mode_constants(loop.setup.plant, False)
+    p1, p2, p3 = (np.where(fwd, f, b) for f, b in zip(pf, pb))
+    c = (p2 * u - p3) / p1
+    crosses = ~(((c > 0) == fwd) | (c == 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tau = np.where(crosses, -np.log(np.where(crosses, -c / (v0 - c), 1.0)) / p1, np.inf)
+    rev = tau < dt
+    xc = np.where(rev, x0 + c * np.where(rev, tau, 0.0) + v0 / p1, x0)
+    ends = np.abs(np.concatenate([x0, np.roll(x0, -1)]))  # the next window starts where this one ends
+    return float(max(ends.max(), np.abs(xc).max()))

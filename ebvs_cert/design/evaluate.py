@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from ..certify.between import orbit_position_peak
 from ..certify.loop_models import ENVELOPE_MARGIN, RUNNING_PHASE, certify_sampled_loop
 from ..certify.sampled import SampledLoop, SampledOrbit
 from ..exceptions import CertificationError, ProfileError
@@ -117,7 +118,9 @@ class Evaluation:
     peak_duty: float
     """That plus the feedback's worst case inside the certified tube (or the errors alone without a radius)."""
     x_extent: float
-    """max |x| over the orbit plus the position radius [m]."""
+    """max |x| over the orbit plus the position radius, both at every instant (inside the
+    windows too: :func:`~ebvs_cert.certify.between.orbit_position_peak` and the certificate's
+    ``between["position_upper"]``) [m]."""
     v_peak: float
     """max |xdot| on the orbit [m/s]."""
     a_peak: float
@@ -322,7 +325,10 @@ def evaluate(setup: Setup, iss: bool = True, phases: int = 1, law_plant: Plant |
     peak_orbit = float(np.max(np.abs(orb.u)))
     peak = (_feedback_worst(setup, orb, eps_q or 0.0, eps_l or 0.0, radius or 0.0, law_plant) if iss
             else peak_orbit)
-    x_ext = float(np.max(np.abs(x))) + (radius_pos or 0.0)
+    # at every instant, not only the window instants: the orbit inside its windows, and the radius
+    # inside them (the certificate's, at the phase of its radii; the instants' where it has none)
+    pos_every = (cert.between or {}).get("position_upper") if cert.iss is not None else None
+    x_ext = orbit_position_peak(loop, orb) + (pos_every if pos_every is not None else (radius_pos or 0.0))
     v_peak, a_peak = float(np.max(np.abs(v))), float(np.max(np.abs(_orbit_acceleration(setup, orb))))
     try:
         rq = _event_rate(setup.pattern_q, setup.kernel_q, setup, x, v)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from ebvs_cert.certify.between import between_instants, window_sensitivity_ranges
+from ebvs_cert.certify.between import between_instants, orbit_position_peak, window_sensitivity_ranges
 from ebvs_cert.certify.discrete import max_discrete_rate
 from ebvs_cert.certify.loop_models import certify_sampled_loop, discrete_peak_gain
 from ebvs_cert.certify.sampled import SampledLoop
@@ -149,3 +149,15 @@ def test_certificate_reports_the_motion_inside_the_windows(paper):
     b = c.to_dict()["between_instants"]
     assert c.certified and b["kappa"] >= c.kappa and b["gain"] >= 1.0
     assert c.iss["position_upper"] <= b["position_upper"] <= 1.02 * c.iss["position_upper"]
+
+
+def test_orbit_peak_inside_the_windows(worst_orbit):
+    """The orbit's largest |x| at every instant: the window flow sampled on 200 instants of every
+    window never exceeds it and reaches it to 1e-9 m; it is above the window instants' peak."""
+    loop, orb, _ = worst_orbit
+    flow, dt = WindowFlow(loop.setup.plant), loop.setup.control.dt
+    sampled = max(abs(flow(float(orb.z[k, 0]), float(orb.z[k, 1]), float(orb.u[k]), tau)[0])
+                  for k in range(len(orb.t)) for tau in np.linspace(1e-12, dt, 200))
+    peak = orbit_position_peak(loop, orb)
+    assert sampled <= peak + 1e-12 and peak - sampled < 1e-9
+    assert peak > np.abs(orb.z[:, 0]).max()
