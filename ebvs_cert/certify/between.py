@@ -73,6 +73,21 @@ def _mode_piece(p1: np.ndarray, p2: np.ndarray, tau: np.ndarray) -> list[np.ndar
             _span((zero, dc_du * (1.0 - e)))]
 
 
+def _first_mode(plant: Plant, v0: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Per window: the mode it starts in (fwd), that mode's and the other's constants, the
+    velocity c the first mode approaches and the time tau_r it reaches zero (inf: never),
+    as in :class:`~ebvs_cert.model.loop.WindowFlow`."""
+    fwd = v0 > 0
+    pf, pb = mode_constants(plant, True), mode_constants(plant, False)
+    p1, p2, p3 = (np.where(fwd, f, b) for f, b in zip(pf, pb))
+    q1, q2, q3 = (np.where(fwd, b, f) for f, b in zip(pf, pb))
+    c = (p2 * u - p3) / p1
+    crosses = ~(((c > 0) == fwd) | (c == 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tau = np.where(crosses, -np.log(np.where(crosses, -c / (v0 - c), 1.0)) / p1, np.inf)
+    return fwd, p1, p2, p3, q1, q2, q3, c, tau
+
+
 def window_sensitivity_ranges(plant: Plant, x0: Any, v0: Any, u: Any, h: float) -> np.ndarray:
     """Ranges over tau in [0, h] of the flow's sensitivities dx/dv0, dx/du, dv/dv0, dv/du.
 
@@ -109,14 +124,7 @@ def window_sensitivity_ranges(plant: Plant, x0: Any, v0: Any, u: Any, h: float) 
     u = np.broadcast_to(np.asarray(u, dtype=float), v0.shape)
     if np.any(v0 == 0.0):
         raise ConfigError("a window must not start exactly at zero velocity")
-    fwd = v0 > 0
-    pf, pb = mode_constants(plant, True), mode_constants(plant, False)
-    p1, p2, p3 = (np.where(fwd, f, b) for f, b in zip(pf, pb))
-    q1, q2, q3 = (np.where(fwd, b, f) for f, b in zip(pf, pb))
-    c = (p2 * u - p3) / p1
-    crosses = ~(((c > 0) == fwd) | (c == 0.0))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tau = np.where(crosses, -np.log(np.where(crosses, -c / (v0 - c), 1.0)) / p1, np.inf)
+    fwd, p1, p2, _, q1, q2, q3, c, tau = _first_mode(plant, v0, u)
     rev = tau < h
     t1 = np.minimum(tau, h)
     out = np.stack(_mode_piece(p1, p2, t1), axis=-2)  # (K, 4, 2): the whole window, or up to tau_r
@@ -256,13 +264,7 @@ def orbit_position_peak(loop: SampledLoop, orbit: SampledOrbit) -> float:
     """
     x0, v0, u = orbit.z[:, 0], orbit.z[:, 1], orbit.u
     dt = loop.setup.control.dt
-    fwd = v0 > 0
-    pf, pb = mode_constants(loop.setup.plant, True), mode_constants(loop.setup.plant, False)
-    p1, p2, p3 = (np.where(fwd, f, b) for f, b in zip(pf, pb))
-    c = (p2 * u - p3) / p1
-    crosses = ~(((c > 0) == fwd) | (c == 0.0))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tau = np.where(crosses, -np.log(np.where(crosses, -c / (v0 - c), 1.0)) / p1, np.inf)
+    _, p1, _, _, _, _, _, c, tau = _first_mode(loop.setup.plant, v0, u)
     rev = tau < dt
     xc = np.where(rev, x0 + c * np.where(rev, tau, 0.0) + v0 / p1, x0)
     ends = np.abs(np.concatenate([x0, np.roll(x0, -1)]))  # the next window starts where this one ends

@@ -464,8 +464,9 @@ def _between(loop: SampledLoop, results: dict[float, Any], worst_phase: float,
         kappas.append(math.inf if b.kappa is None else b.kappa)
         gains.append(b.gain)
     out: dict[str, Any] = {"kappa": max(kappas), "gain": max(gains), "position_upper": None,
-                           "note": "||(x, v)(t) - orbit|| <= kappa e^{-alpha (t - t0)} ||z(t0) - z*|| for every t, "
-                                   "inside the windows too (gain: the largest ||d(x, v)(t_k + tau)|| / ||dz_k||)"}
+                           "note": "||(x, v)(t) - orbit|| <= kappa e^{-alpha (t - t0)} ||z(t0) - z*|| for a window instant t0 "
+                                   "and every t >= t0, inside the windows too (alpha: the certified rate; gain: the "
+                                   "largest ||d(x, v)(t_k + tau)|| / ||dz_k||)"}
     if iss_out is not None and "velocity_upper" in iss_out:
         eb = iss_out["error_bound"]
         if eb.get("source") == "setup.iss":
