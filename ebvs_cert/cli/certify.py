@@ -103,9 +103,12 @@ def print_models_table(models: dict[str, dict[str, Any]]) -> None:
             ("kappa", lambda m, v: _g(v["kappa"]["value"] if m == "paper" else v["kappa"])),
             ("worst-case |x| [m]", radius)]
     names = list(models)
-    print(f"{'':24}" + "".join(f"{n:>28}" for n in names))
-    for label, f in rows:
-        print(f"{label:24}" + "".join(f"{f(n, models[n]):>28}" for n in names))
+    cells = [[f(n, models[n]) for n in names] for _, f in rows]
+    # each column as wide as its widest cell (a radius with its error bound is wider than a rate)
+    width = [max(len(n), *(len(r[j]) for r in cells)) + 2 for j, n in enumerate(names)]
+    print(f"{'':24}" + "".join(f"{n:>{w}}" for n, w in zip(names, width)))
+    for (label, _), row in zip(rows, cells):
+        print(f"{label:24}" + "".join(f"{c:>{w}}" for c, w in zip(row, width)))
     print("paper: the paper's linearisation A(t), forward constants, exact feedback; plant: the continuous "
           "loop on the switched plant; sampled: the loop as the simulator and the robot run it "
           "(window averages, median, held command; the worst phase of the window grid)")

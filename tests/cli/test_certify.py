@@ -236,6 +236,24 @@ def test_certify_all_models_side_by_side(capsys):
     assert "exact rate" in out and "certified rate" in out
 
 
+def test_models_table_keeps_wide_cells_apart(capsys):
+    """A radius with its error bound is wider than a rate: its column widens, cells never touch."""
+    from ebvs_cert.cli.certify import print_models_table
+
+    iss = {"position_lower": 0.09637, "position_upper": 0.09646}
+    models = {"paper": {"floquet_rate": 0.18, "certified_rate": 0.17, "certified_fraction_of_floquet": 0.99,
+                        "kappa": {"value": 1.35}, "iss": {"exact_gain_radius": 0.137, "disturbance_bound": 0.0577}},
+              "plant": {"floquet_rate": 0.12, "certified_rate": 0.11, "certified_fraction_of_floquet": 0.99,
+                        "kappa": 464.0, "iss": iss},
+              "sampled": {"floquet_rate": 0.10, "certified_rate": 0.09, "certified_fraction_of_floquet": 0.99,
+                          "kappa": 2308.0, "iss": iss}}
+    print_models_table(models)
+    row = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("worst-case"))
+    cells = [c for c in row[24:].split("  ") if c.strip()]
+    assert [c.strip() for c in cells] == ["0.137 (|d| <= 0.0577 m/s^2)", "0.09637..0.09646 (per-window errors)",
+                                          "0.09637..0.09646 (per-window errors)"]
+
+
 def test_theorem1_error_bound_belongs_to_the_sampled_model(capsys):
     assert main(["certify", "--model", "plant", "--error-bound", "theorem1"]) == 2
     assert "sampled model" in one_line_error(capsys)
