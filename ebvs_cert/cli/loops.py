@@ -100,8 +100,11 @@ def print_loop_table(out: dict[str, Any]) -> None:
     out : dict
         What :func:`loop_report` returns.
     """
-    print(f"model                    {out['model']} (switch {out['setup']['switch']}, window "
-          f"{out['setup']['dt'] * 1e3:g} ms, median {out['setup']['median']})")
+    if out["model"] == "sampled":
+        what = f"window {out['setup']['dt'] * 1e3:g} ms, median {out['setup']['median']}"
+    else:  # the continuous loop: no window, no median
+        what = "continuous time, exact feedback"
+    print(f"model                    {out['model']} (switch {out['setup']['switch']}, {what})")
     print(f"exact rate               {out['floquet_rate']:.6g} /s")
     rate = out["certified_rate"]
     print(f"certified rate           {_g(rate)}"

@@ -210,6 +210,19 @@ def test_certify_model_plant_json(capsys):
     assert {"floquet_rate", "certified", "certified_rate", "kappa", "iss"} <= set(d)
 
 
+@pytest.mark.parametrize("model, header", [("plant", "continuous time, exact feedback"),
+                                           ("sampled", "window 5 ms, median 3")])
+def test_loop_table_header_names_what_the_model_uses(capsys, model, header):
+    """The plant model has no window and no median: its header does not name them."""
+    from ebvs_cert.cli.loops import print_loop_table
+
+    print_loop_table({"model": model, "setup": {"switch": "reference", "dt": 0.005, "median": 3},
+                      "floquet_rate": 0.1, "certified_rate": 0.099, "certified_fraction_of_floquet": 0.99,
+                      "kappa": 10.0, "cases": [], "iss": None, "notes": [], "covers": "-", "status": "certified"})
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first.endswith(f"{model} (switch reference, {header})"), first
+
+
 def test_certify_default_is_the_sampled_loop(capsys):
     """The default certify: the loop that runs, the same top-level keys plus model, radii included."""
     assert main(["certify", "--json"]) == 0
