@@ -57,6 +57,9 @@ ProgressCallback = Callable[[int, int], None]
 EXECUTOR_SPECS = "serial | processes[:N] | dask-local[:N] | dask:ADDRESS"
 
 _KINDS = ("serial", "processes", "dask-local", "dask")
+#: Where a dask-local cluster's scheduler serves HTTP: loopback, a free port. With None distributed
+#: still binds its default 8787 on every interface (and warns when another cluster holds it).
+LOOPBACK_ANY_PORT = "127.0.0.1:0"
 
 
 def default_workers() -> int:
@@ -199,7 +202,7 @@ class Runner:
         try:
             if self.kind == "dask-local":
                 cluster = dist.LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                            dashboard_address=None, silence_logs=logging.ERROR)
+                                            dashboard_address=LOOPBACK_ANY_PORT, silence_logs=logging.ERROR)
                 self._owned = [cluster]
                 self._backend = dist.Client(cluster)
             else:

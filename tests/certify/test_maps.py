@@ -83,7 +83,7 @@ def test_dask_map_equals_serial(paper, small_serial):
     distributed = pytest.importorskip("distributed")
     import logging
 
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None,
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address="127.0.0.1:0",
                                   silence_logs=logging.ERROR) as cluster, distributed.Client(cluster) as client:
         assert _same_map(stability_map(paper, **SMALL, executor=client), small_serial)
 

@@ -307,7 +307,7 @@ def test_stability_map_dask_address_same_json_as_serial(tmp_path, capsys, serial
     distributed = pytest.importorskip("distributed")
     import logging
 
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None,
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address="127.0.0.1:0",
                                   silence_logs=logging.ERROR) as cluster:
         assert _map_json(capsys, tmp_path, "--executor", f"dask:{cluster.scheduler_address}") == serial_map_json
 
