@@ -454,19 +454,7 @@ def _between(loop: SampledLoop, results: dict[float, Any], worst_phase: float,
              iss_out: dict[str, Any] | None) -> dict[str, Any] | None:
     """The motion inside the windows: the transient constant for every t (the worst over the
     certified phases) and, at the phase of the radii, the worst-case |x| at every instant."""
-    kappas: list[float] = []
-    gains: list[float] = []
-    for ph in sorted(results):
-        orb, cert, _ = results[ph]
-        if not cert.certified:
-            return None
-        b = between_instants(loop, orb, cert.kappa, cert.alpha)
-        kappas.append(math.inf if b.kappa is None else b.kappa)
-        gains.append(b.gain)
-    out: dict[str, Any] = {"kappa": max(kappas), "gain": max(gains), "position_upper": None,
-                           "note": "||(x, v)(t) - orbit|| <= kappa e^{-alpha (t - t0)} ||z(t0) - z*|| for a window instant t0 "
-                                   "and every t >= t0, inside the windows too (alpha: the certified rate; gain: the "
-                                   "largest ||d(x, v)(t_k + tau)|| / ||dz_k||)"}
+    radii: dict[str, Any] = {}
     if iss_out is not None and "velocity_upper" in iss_out:
         eb = iss_out["error_bound"]
         if eb.get("source") == "setup.iss":
@@ -474,11 +462,26 @@ def _between(loop: SampledLoop, results: dict[float, Any], worst_phase: float,
         else:  # the error fed back: Theorem 1's bound plus twice the bounded residual sequence's
             d = np.array([eb["eps_q"] + 2 * eb["per_count_q"] * eb["counts_q"],
                           eb["eps_l"] + 2 * eb["per_count_l"] * eb["counts_l"]])
-        orb, cert, _ = results[worst_phase]
-        b = between_instants(loop, orb, cert.kappa, cert.alpha, iss_out["position_upper"],
-                             iss_out["velocity_upper"], d)
-        out["position_upper"] = b.position_upper
-        out["dx_dv0_max"], out["dx_du_max"] = b.dx_dv0_max, b.dx_du_max
+        radii = {"x_peak": iss_out["position_upper"], "v_peak": iss_out["velocity_upper"], "d": d}
+    kappas: list[float] = []
+    gains: list[float] = []
+    at_radii = None
+    for ph in sorted(results):
+        orb, cert, _ = results[ph]
+        if not cert.certified:
+            return None
+        b = between_instants(loop, orb, cert.kappa, cert.alpha, **(radii if ph == worst_phase else {}))
+        kappas.append(math.inf if b.kappa is None else b.kappa)
+        gains.append(b.gain)
+        if ph == worst_phase:
+            at_radii = b
+    out: dict[str, Any] = {"kappa": max(kappas), "gain": max(gains), "position_upper": None,
+                           "note": "||(x, v)(t) - orbit|| <= kappa e^{-alpha (t - t0)} ||z(t0) - z*|| for a window instant t0 "
+                                   "and every t >= t0, inside the windows too (alpha: the certified rate; gain: the "
+                                   "largest ||d(x, v)(t_k + tau)|| / ||dz_k||)"}
+    if radii and at_radii is not None:
+        out["position_upper"] = at_radii.position_upper
+        out["dx_dv0_max"], out["dx_du_max"] = at_radii.dx_dv0_max, at_radii.dx_du_max
         out["phase"] = worst_phase
         out["note"] += ("; position_upper: |x - x*| at every instant, from the worst cases of |dx| and |dv| at "
                         "the window instants and the command's deviation, at the phase of the radii")
