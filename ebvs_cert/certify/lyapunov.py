@@ -28,18 +28,19 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
-import cvxpy as cp
 import numpy as np
 import scipy.sparse as sps
 
 from ..exceptions import CertificationError
 from .certificate import (
+    SOLVER_OPTIONS,
     VERIFY_GRID,
     LyapunovCertificate,
     periodic_matrix,
     solve_status,
     verify_lyapunov,
 )
+from .conic import BACKENDS, GramSDP, GramSolution
 from .ltv import FloquetResult, PeriodicSystem, floquet, require_trig
 from .trigsdp import (
     MAX_SDP_COST,
@@ -102,12 +103,6 @@ def check_lyapunov_size(n: int, degree: int, a_degree: int = 1, n_systems: int =
         fits = max((d for d in range(degree) if sdp_cost(sides(d), n) <= MAX_SDP_COST), default=None)
         what += f" (degree <= {fits} fits here)" if fits is not None else " (no degree fits here)"
     check_sdp_size(sides(degree), n, what)
-
-
-def _gram_var(m: int, n: int) -> cp.Variable:
-    """A PSD Gram variable of half-degree m for an (n, n) polynomial."""
-    side = n * basis_size(m)
-    return cp.Variable((side, side), PSD=True)
 
 
 @lru_cache(maxsize=64)
@@ -183,21 +178,21 @@ def _decay_maps(A: TrigPoly, degree: int, n: int, w: float,
 
 
 class PeriodicLyapunovProblem:
-    """One compiled SDP for (system(s), degree); the rate alpha is a cvxpy Parameter.
+    """One SDP for (system(s), degree), set up once; the rate alpha is given at each solve.
 
-    Re-solving at a new alpha reuses the compiled problem (DPP), so a rate
-    search costs one compilation and a few clarabel solves. Given several
-    systems of the same period and size (the vertices of a parameter box),
-    one common P(t) is sought for all of them.
+    Re-solving at a new alpha reuses the set-up (only the alpha term of the equality is
+    rebuilt), so a rate search costs one set-up and a few clarabel solves. Given several
+    systems of the same period and size (the vertices of a parameter box), one common P(t)
+    is sought for all of them.
 
-    The variables are the upper triangles of P_0, P_1, ... stacked in one vector
-    (``P_upper``; :meth:`P_coefficients` gives the matrices), the PSD Gram matrices
-    (``X_dec`` per system, ``X_low``, ``X_up``) and ``gamma``. All coefficient equalities
-    phi^T X phi = L are ONE affine constraint with sparse constant matrices built from
+    The variables are the PSD Gram matrices (one per system for the decay inequality, one
+    each for P - I and gamma I - P), the upper triangles of P_0, P_1, ... stacked in one
+    vector (:meth:`P_coefficients` gives the matrices) and gamma. All coefficient equalities
+    phi^T X phi = L are ONE sparse affine equality built from
     :func:`~ebvs_cert.certify.trigsdp.product_rule` (the upper-triangle rows; the lower ones
-    repeat them), so cvxpy compiles a handful of large sparse products instead of hundreds of
-    small expression trees. Verification recomputes every L with :class:`TrigPoly` arithmetic,
-    independently of these matrices.
+    repeat them), handed to clarabel as it stands (:class:`~ebvs_cert.certify.conic.GramSDP`;
+    through cvxpy its compilation cost as much as the solve). Verification recomputes every L
+    with :class:`TrigPoly` arithmetic, independently of these matrices.
 
     Parameters
     ----------
@@ -207,21 +202,26 @@ class PeriodicLyapunovProblem:
         Degree N of P(theta).
     margin : float
         The decay inequality is asked with ``margin`` I.
+    backend : {"clarabel", "cvxpy"}
+        How the SDP reaches clarabel: written out directly (default), or stated in cvxpy and
+        compiled by it (the same program; the tests hold the two to the same certificates).
 
     Raises
     ------
     CertificationError
-        If the degree or margin is invalid, no system is given, the systems differ in size or
-        period, or one is not a trigonometric polynomial.
+        If the degree, margin or backend is invalid, no system is given, the systems differ in
+        size or period, or one is not a trigonometric polynomial.
     ConfigError
         If the SDP would be too large to solve here (see
-        :func:`~ebvs_cert.certify.trigsdp.check_sdp_size`); checked before any cvxpy object is built.
+        :func:`~ebvs_cert.certify.trigsdp.check_sdp_size`); checked before the SDP is built.
     """
 
     def __init__(self, sys: PeriodicSystem | Sequence[PeriodicSystem], degree: int = DEFAULT_DEGREE,
-                 margin: float = DEFAULT_MARGIN) -> None:
+                 margin: float = DEFAULT_MARGIN, backend: str = "clarabel") -> None:
         if not isinstance(degree, (int, np.integer)) or degree < 0:
             raise CertificationError(f"degree must be a non-negative integer, got {degree!r}")
+        if backend not in BACKENDS:
+            raise CertificationError(f"backend must be one of {BACKENDS}, got {backend!r}")
         if not margin > 0:
             raise CertificationError("margin must be positive")
         systems = [sys] if isinstance(sys, PeriodicSystem) else list(sys)
@@ -240,20 +240,18 @@ class PeriodicLyapunovProblem:
         self.degree = int(degree)
         self.margin = float(margin)
         self.w = 2 * math.pi / ref.period
-        self.alpha = cp.Parameter(name="alpha")
-        self.gamma = cp.Variable(name="gamma")
         # P_0, P_1, ... (2 N + 1 symmetric coefficients) as one vector of their upper triangles
         nP = 2 * self.degree + 1
-        self.P_upper = cp.Variable(nP * n * (n + 1) // 2, name="P")
+        self.n_p = nP * n * (n + 1) // 2
         self._expand = _sym_expand(n, nP)
         # every coefficient equality phi^T X phi = L of every Gram matrix X is a row of ONE sparse
-        # affine constraint G [vec X]_X = K0 p + alpha K1 p + c + gamma e; upper-triangle rows only
+        # affine equality G [vec X]_X = K0 p + alpha K1 p + c + gamma e; upper-triangle rows only
         # (L and X are symmetric, the lower rows repeat them)
         grams, K0s, K1s, cs, es = [], [], [], [], []
-        self.X_dec: list[tuple[cp.Variable, int]] = []
+        self.m_dec: list[int] = []
         for tm in trigs:
             K0, K1, c, m = _decay_maps(TrigPoly.from_trig_matrix(tm), self.degree, n, self.w, self.margin)
-            self.X_dec.append((_gram_var(m, n), m))
+            self.m_dec.append(m)
             grams.append(m)
             K0s.append(K0)
             K1s.append(K1)
@@ -261,7 +259,6 @@ class PeriodicLyapunovProblem:
             es.append(np.zeros_like(c))
         S, e, self.m_low = _bound_maps(self.degree, n)
         self.m_up = self.m_low
-        self.X_low, self.X_up = _gram_var(self.m_low, n), _gram_var(self.m_up, n)
         grams += [self.m_low, self.m_up]
         zero = sps.csr_matrix(S.shape)
         K0s += [S, -S]        # P - I, gamma I - P
@@ -270,12 +267,17 @@ class PeriodicLyapunovProblem:
         es += [np.zeros_like(e), e]
         G = sps.block_diag([gram_operator(m, n, upper=True) for m in grams], format="csr")
         E = self._expand
-        K0 = (sps.vstack(K0s) @ E).tocsr()
-        K1 = (sps.vstack(K1s) @ E).tocsr()
-        x = cp.hstack([cp.vec(X, order="F") for X in (*(X for X, _ in self.X_dec), self.X_low, self.X_up)])
-        p = self.P_upper
-        con = G @ x == K0 @ p + self.alpha * (K1 @ p) + np.concatenate(cs) + self.gamma * np.concatenate(es)
-        self.problem = cp.Problem(cp.Minimize(self.gamma), [con])
+        # the variables of the SDP: the Gram matrices, then w = [p, gamma]; minimise gamma.
+        # G x = K0 p + alpha K1 p + c + gamma e  <=>  G x + (F0 + alpha F1) w = c
+        e_col = sps.csc_matrix(np.concatenate(es)[:, None])
+        F0 = sps.hstack([-(sps.vstack(K0s) @ E), -e_col], format="csc")
+        F1 = sps.hstack([-(sps.vstack(K1s) @ E), sps.csc_matrix(e_col.shape)], format="csc")
+        q = np.zeros(self.n_p + 1)
+        q[-1] = 1.0
+        #: the conic program, set up once for every alpha
+        self.sdp = GramSDP([n * basis_size(m) for m in grams], G, F0, F1, np.concatenate(cs), q,
+                           SOLVER_OPTIONS, backend)
+        self._solution: GramSolution | None = None
 
     def P_coefficients(self) -> dict[int, np.ndarray]:
         """The solver's P_0, P_1, ... (basis index 0 -> 1, 2k-1 -> cos k theta, 2k -> sin k theta).
@@ -290,10 +292,11 @@ class PeriodicLyapunovProblem:
         CertificationError
             If no solve has given a value yet.
         """
-        if self.P_upper.value is None:
+        sol = self._solution
+        if sol is None or sol.free is None:
             raise CertificationError("no P(theta) yet: solve the problem first")
         n = self.sys.n
-        full = self._expand @ np.asarray(self.P_upper.value, dtype=float)
+        full = self._expand @ sol.free[:self.n_p]
         return {j: full[j * n * n:(j + 1) * n * n].reshape((n, n), order="F")
                 for j in range(2 * self.degree + 1)}
 
@@ -313,11 +316,9 @@ class PeriodicLyapunovProblem:
             ``certified`` only when the solver says optimal and both checks pass; with
             several systems, the worst of their verifications.
         """
-        self.alpha.value = float(alpha)
-        t0 = time.perf_counter()
-        status = solve_status(self.problem)
-        solve_s = time.perf_counter() - t0
-        if status != cp.OPTIMAL:
+        sol = self._solution = self.sdp.solve(float(alpha))
+        status, solve_s = sol.status, sol.seconds
+        if status != "optimal" or sol.free is None:
             why = ("infeasible at this rate and degree" if status.startswith("infeasible") else
                    "inaccurate solution is not a certificate" if "inaccurate" in status else status)
             return LyapunovCertificate(
@@ -329,10 +330,10 @@ class PeriodicLyapunovProblem:
             )
         P = TrigPoly(self.P_coefficients(), (self.sys.n, self.sys.n)).value()
         certs = []
-        gamma = float(np.asarray(self.gamma.value))
-        for s, (X, m) in zip(self.systems, self.X_dec):
-            grams = {"dec": (np.asarray(X.value), m), "low": (np.asarray(self.X_low.value), self.m_low),
-                     "up": (np.asarray(self.X_up.value), self.m_up)}
+        gamma = float(sol.free[-1])
+        *X_dec, X_low, X_up = sol.grams
+        for s, X, m in zip(self.systems, X_dec, self.m_dec):
+            grams = {"dec": (X, m), "low": (X_low, self.m_low), "up": (X_up, self.m_up)}
             certs.append(verify_lyapunov(
                 s, P, float(alpha), degree=self.degree, margin=self.margin,
                 gamma=gamma, grams=grams, solver_status=status,

@@ -1,8 +1,8 @@
 """Periodic Lyapunov certificates: soundness against Floquet, the paper's setup, bad solver output."""
 
+import dataclasses
 import math
 
-import cvxpy as cp
 import numpy as np
 import pytest
 import sympy as sp
@@ -84,13 +84,15 @@ def test_callable_system_refused_for_sdp():
 
 
 def test_inaccurate_solver_is_not_a_certificate(paper_sys, monkeypatch):
+    """The point clarabel returns at a certifiable rate, relabelled 'optimal_inaccurate': refused."""
     prob = PeriodicLyapunovProblem(paper_sys, 2)
+    assert prob.solve(0.1).certified
+    real_solve = prob.sdp.solve
 
-    def fake_solve(*args, **kwargs):
-        prob.problem._status = cp.OPTIMAL_INACCURATE
-        return 0.0
+    def inaccurate(*args, **kwargs):
+        return dataclasses.replace(real_solve(*args, **kwargs), status="optimal_inaccurate")
 
-    monkeypatch.setattr(prob.problem, "solve", fake_solve)
+    monkeypatch.setattr(prob.sdp, "solve", inaccurate)
     cert = prob.solve(0.1)
     assert not cert.certified and "inaccurate" in cert.status
 
