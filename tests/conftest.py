@@ -8,6 +8,15 @@ from pathlib import Path
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+import sys  # noqa: E402
+
+# Bytecode is cached for the suite even where PYTHONDONTWRITEBYTECODE is set (it is on this
+# machine): otherwise each xdist worker re-parses and assertion-rewrites every test module
+# (collection 17.4 s against 10.6 s with the cache) and every CLI subprocess and notebook
+# kernel compiles the package again. Python ignores a cache it cannot write.
+sys.dont_write_bytecode = False
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
