@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from ..codegen import load
-from ..events import setup_kernels
+from ..events import EVENT_DTYPE, encode_evt3, setup_kernels
 from ..exceptions import ConfigError
 from ..model.estimator import resolve_alphas
 from ..setup import Setup, paper_setup
@@ -35,7 +35,7 @@ from .log import open_run_log
 from .protocols import Actuator, WordSource
 from .streaming import StreamingCounter
 
-__all__ = ["RuntimeConfig", "Watchdog", "RunSummary", "run"]
+__all__ = ["RuntimeConfig", "Watchdog", "RunSummary", "run", "warm_up"]
 
 #: A control law: (t [s], xv_hat [m^2/s], v_hat [m/s]) -> duty u.
 Law = Callable[[float, float, float], float]
@@ -173,6 +173,45 @@ class _Tally:
 def _median(values: list[int]) -> float:
     """Median of the few (odd) values of the filter: no numpy call on the hot path."""
     return float(sorted(values)[len(values) // 2])
+
+
+def warm_up(setup: Setup, law: Law, fused: bool) -> float:
+    """Load every compiled kernel the loop calls, on a throwaway counter, before a stream starts.
+
+    numba's first call in a process costs about a second (its registries and the cached
+    kernels' code): spent on the first chunk of a live stream, the car would run uncontrolled
+    meanwhile and the camera's datagrams would queue behind it (seen: the simulated loop lost
+    its orbit when nothing had warmed the kernels before). Two events two windows apart,
+    counted by the same path as the stream (fused EVT 3.0 words or decoded events), and one
+    call of the law.
+
+    Parameters
+    ----------
+    setup : Setup
+        Window, kernels and sensor.
+    law : callable
+        (t, xv_hat, v_hat) -> u.
+    fused : bool
+        Warm the fused EVT 3.0 path (a :class:`~ebvs_cert.runtime.protocols.WordSource` of
+        EVT 3.0 words), else the path of decoded events.
+
+    Returns
+    -------
+    float
+        The seconds it took.
+    """
+    t0 = time.perf_counter()
+    W = int(round(setup.control.dt * 1e6))
+    counter = StreamingCounter(setup_kernels(setup), W, width=setup.camera.width, height=setup.camera.height)
+    ev = np.zeros(2, EVENT_DTYPE)
+    ev["x"], ev["y"], ev["p"], ev["t"] = setup.camera.width // 2, setup.camera.height // 2, 1, (0, 2 * W)
+    if fused:
+        list(counter.feed_evt3_words(encode_evt3(ev), np.zeros(8, np.int64)))
+    else:
+        list(counter.feed(ev))
+    counter.flush()
+    law(0.0, 0.0, 0.0)
+    return time.perf_counter() - t0
 
 
 def run(source: Iterable[np.ndarray], actuator: Actuator, setup: Setup | None = None,
@@ -315,6 +354,7 @@ def run(source: Iterable[np.ndarray], actuator: Actuator, setup: Setup | None = 
         if counter.t0 is not None:
             emit(k, net, events, 0)
 
+    warm_up(setup, law, isinstance(source, WordSource) and source.format == "evt3")
     gc_was = gc.isenabled()
     if cfg.gc_off:
         gc.collect()  # before the clock starts: a collection takes tens of ms

@@ -88,6 +88,14 @@ def camera_process(setup: Setup, events_addr: tuple[str, int], command_port: int
     U = np.empty(n)
     bt, bx, bv = np.empty(SUBSTEPS + 1), np.empty(SUBSTEPS + 1), np.empty(SUBSTEPS + 1)
     error = None
+    # the first window's kernels (plant, camera, encoder) are loaded before the clock starts,
+    # on a throwaway camera: numba's first call in a process takes about a second
+    spare = DvsCamera(setup, DvsParams(), store_events=True)
+    spare.start(x)
+    rk4_window(x, v, 0.0, 0.0, dt, SUBSTEPS, pf, pb, pl.beta, bt, bx, bv)
+    spare.advance(bt, bx)
+    warm = spare.pop_events()
+    encode_evt3(warm[np.argsort(warm["t"], kind="stable")])
     time.sleep(start_delay)
     wall0 = time.perf_counter()
     for k in range(n):

@@ -3,17 +3,27 @@
 import dataclasses
 import gc
 import math
+import sys
 import time
 
 import numpy as np
 import pytest
+from numba.core.registry import CPUDispatcher
 
 from ebvs_cert.codegen import load
-from ebvs_cert.events import EVENT_DTYPE, count_arrays_numpy, open_events, setup_kernels, write_evt3
+from ebvs_cert.events import (
+    EVENT_DTYPE,
+    count_arrays_numpy,
+    encode_evt3,
+    open_events,
+    setup_kernels,
+    write_evt3,
+)
 from ebvs_cert.exceptions import ActuatorError, ConfigError
 from ebvs_cert.runtime.actuators import FLAG_SAFE_STOP, NullActuator, pack_command
 from ebvs_cert.runtime.log import plot_run_log, read_run_log
-from ebvs_cert.runtime.loop import RunSummary, RuntimeConfig, Watchdog, _pace_until, run
+from ebvs_cert.runtime.loop import RunSummary, RuntimeConfig, Watchdog, _pace_until, run, warm_up
+from ebvs_cert.runtime.streaming import StreamingCounter
 
 #: Correlation of the runtime's commands with the simulator's (window edges differ by the
 #: first event's time, so a few boundary events change windows).
@@ -184,3 +194,32 @@ def test_run_summary_is_frozen_and_plain(paper, recording, recorder, chunks):
     assert d["windows"] == s.windows and d["events"] == 100000 and d["safe_stop"] is False
     assert 0 < d["latency_us_p50"] <= d["latency_us_p99"] <= d["latency_us_max"]
     assert RunSummary().to_dict()["latency_us_max"] == 0.0
+
+
+def _loaded_signatures():
+    """Every numba kernel of the package and how many compiled signatures it holds now."""
+    out = {}
+    for name, mod in list(sys.modules.items()):
+        if name.startswith("ebvs_cert."):
+            for attr, obj in vars(mod).items():
+                if isinstance(obj, CPUDispatcher):
+                    out[f"{name}.{attr}"] = len(obj.signatures)
+    return out
+
+
+@pytest.mark.parametrize("fused", [True, False])
+def test_warm_up_leaves_nothing_to_load_on_the_first_chunk(paper, recording, fused):
+    """After warm_up, counting a real stream (EVT 3.0 words, or decoded events) and the law
+    load no further kernel: numba's first call, about a second, is not spent on the stream."""
+    law = load(paper)
+    assert warm_up(paper, law, fused) > 0
+    before = _loaded_signatures()
+    W = int(round(paper.control.dt * 1e6))
+    counter = StreamingCounter(setup_kernels(paper), W, width=paper.camera.width, height=paper.camera.height)
+    ev = recording.events[:20000]
+    if fused:
+        windows = list(counter.feed_evt3_words(encode_evt3(ev), np.zeros(8, np.int64)))
+    else:
+        windows = list(counter.feed(ev))
+    law(0.1, 0.0, 0.1)
+    assert windows and _loaded_signatures() == before
