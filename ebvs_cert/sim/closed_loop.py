@@ -260,13 +260,16 @@ class SimulationResult:
     events_total: int
     """Events the camera produced."""
     wall_seconds: float
-    """Wall-clock time of the loop [s]."""
+    """Wall-clock time of the loop [s] (the windows; the start-up is ``setup_seconds``)."""
     ideal: bool
     """Exact feedback instead of events."""
     events: np.ndarray | None = None
     """Every event (with ``SimConfig.store_events``), else None."""
     alphas: tuple[float, float] = (math.nan, math.nan)
     """The count constants used (alpha_q, alpha_l); NaN in the ideal mode."""
+    setup_seconds: float = 0.0
+    """Wall-clock time of the start-up before the first window [s]: the camera's construction
+    and the loading of the compiled kernels (numba's first call in a process)."""
 
     @property
     def realtime_factor(self) -> float:
@@ -280,13 +283,15 @@ class SimulationResult:
         -------
         dict
             The metrics, ``events_total``, ``realtime_factor``, ``wall_seconds``,
-            ``final_state`` (t, x, v), ``ideal``, ``alpha_q``, ``alpha_l``, ``windows``.
+            ``setup_seconds``, ``final_state`` (t, x, v), ``ideal``, ``alpha_q``, ``alpha_l``,
+            ``windows``.
         """
         return {
             **self.metrics,
             "events_total": int(self.events_total),
             "realtime_factor": self.realtime_factor,
             "wall_seconds": self.wall_seconds,
+            "setup_seconds": self.setup_seconds,
             "final_state": {"t": float(self.t[-1]), "x": float(self.x[-1]), "v": float(self.v[-1])},
             "ideal": self.ideal,
             "alpha_q": self.alphas[0],
@@ -347,6 +352,7 @@ def simulate(setup: Setup | None = None, cfg: SimConfig | None = None,
     else:
         fallback = (lambda: calibrate_alphas(setup, cfg.dvs)) if cfg.calibrate else None
         aq, al = resolve_alphas(setup, cfg.alpha_q, cfg.alpha_l, fallback)
+    t_setup = time.perf_counter()
     cam = DvsCamera(setup, cfg.dvs, store_events=cfg.store_events) if camera else None
     m = setup.control.median if cfg.median is None else cfg.median
     window = cfg.feedback == "window"
@@ -375,6 +381,15 @@ def simulate(setup: Setup | None = None, cfg: SimConfig | None = None,
     advance = cam.advance if cam is not None else None
     switching = cfg.target_switch is not None
     beta = pl.beta
+    # the kernels of a window (plant, camera) are loaded before the clock starts, on a throwaway
+    # camera with its own generator: numba's first call in a process, about a second, is
+    # start-up (setup_seconds), not the loop's speed
+    rk4_window(x, v, 0.0, 0.0, dt, nsub, pf, pb, beta, bt, bx, bv)
+    if cam is not None:
+        spare = DvsCamera(setup, cfg.dvs, store_events=cfg.store_events)
+        spare.start(x - target(0.0))
+        spare.advance(bt, bx - target(0.0))
+    setup_s = time.perf_counter() - t_setup
     t_wall = time.perf_counter()
     for k in it:
         t0 = k * dt
@@ -415,6 +430,7 @@ def simulate(setup: Setup | None = None, cfg: SimConfig | None = None,
     return SimulationResult(
         t=T_out, x=X, v=V, u=Uc, xv_hat=XV, v_hat=VH, counts=counts, target=TG, metrics=metrics,
         events_total=0 if cam is None else cam.total_events, wall_seconds=wall, ideal=not camera,
+        setup_seconds=setup_s,
         events=cam.events() if (cam is not None and cfg.store_events) else None,
         alphas=(aq, al),
     )

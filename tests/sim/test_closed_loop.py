@@ -9,7 +9,8 @@ import pytest
 from ebvs_cert.certify.ltv import PeriodicSystem, floquet
 from ebvs_cert.codegen import load
 from ebvs_cert.exceptions import ConfigError, SimulationError
-from ebvs_cert.sim.closed_loop import MIN_WINDOWS, SimConfig, orbit_metrics, simulate
+from ebvs_cert.sim.closed_loop import MIN_WINDOWS, SimConfig, orbit_metrics, rk4_window, simulate
+from ebvs_cert.sim.dvs import DvsCamera
 
 AMPLITUDE_TOL = 0.10   # issue acceptance: within 10 % of a
 PERIOD_TOL = 0.02      # within 2 % of 1.5 s
@@ -35,8 +36,28 @@ def test_events_in_loop_settle_on_orbit(paper, event_run):
     assert event_run.events_total > 1_000_000
     d = event_run.to_dict()
     for key in ("amplitude", "center", "period", "orbit_error_rms", "events_total", "realtime_factor",
-                "final_state"):
+                "final_state", "setup_seconds"):
         assert key in d
+    # the start-up (camera, kernels) is timed apart from the windows, and both are positive
+    assert d["setup_seconds"] > 0 and d["wall_seconds"] > 0
+
+
+def test_kernels_loaded_before_the_clock_leave_the_run_unchanged(paper):
+    """The throwaway camera that loads the kernels has its own generator: a camera of the same
+    seed, driven alone along the run's own commands, gives the run's events bit for bit."""
+    cfg = SimConfig(duration=0.5, store_events=True)
+    r = simulate(paper, cfg)
+    dt, pl, nsub = paper.control.dt, paper.plant, cfg.substeps
+    pf = np.array([pl.p1_fwd, pl.p2_fwd, pl.p3_fwd])
+    pb = np.array([pl.p1_bwd, pl.p2_bwd, pl.p3_bwd])
+    bt, bx, bv = np.empty(nsub + 1), np.empty(nsub + 1), np.empty(nsub + 1)
+    cam = DvsCamera(paper, cfg.dvs, store_events=True)
+    x, v = r.x[0], r.v[0]
+    cam.start(x)
+    for k, u in enumerate(r.u):
+        x, v = rk4_window(x, v, float(u), k * dt, dt, nsub, pf, pb, pl.beta, bt, bx, bv)
+        cam.advance(bt, bx)
+    assert np.array_equal(cam.events(), r.events)
 
 
 def test_paper_switch_on_v_hat_loses_amplitude_and_centre(paper):
