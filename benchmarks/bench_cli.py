@@ -18,6 +18,8 @@ import sys
 import time
 from pathlib import Path
 
+import ebvs_cert
+
 ROUNDS = 3
 SIM_SECONDS = 30.0
 
@@ -44,6 +46,11 @@ def _time(cmd: list[str], rounds: int) -> tuple[list[float], str]:
 
 def main(rounds: int = ROUNDS) -> None:
     cli = _cli()
+    # the package's bytecode, as pip writes it at install: an editable install where
+    # PYTHONDONTWRITEBYTECODE is set (it is on this machine) would compile every imported
+    # module again in each command (0.5 s for the whole package)
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(Path(ebvs_cert.__file__).parent)], check=True,
+                   capture_output=True)
     rows = []
     base, _ = _time([sys.executable, "-c", "pass"], rounds)
     rows.append(("python -c pass (interpreter start-up)", base, ""))
