@@ -1,53 +1,34 @@
-"""Benchmark: building, compiling and solving the periodic-Lyapunov SDP (PeriodicLyapunovProblem).
+"""Benchmark: building and solving the periodic-Lyapunov SDP (PeriodicLyapunovProblem), two routes.
 
-Cases: the paper's orbit at degree 4 and 2, and random 2-4 state systems at degree 2 (drawn as the
-soundness test draws them). Per case: build + first solve (construction, cvxpy compilation, clarabel,
-verification) and one re-solve at another rate (the compiled DPP problem reused).
+Cases: the paper's orbit at degree 12, 4 and 2, and random 2-4 state systems at degree 2 (drawn as
+the soundness test draws them). Per case: build + first solve (construction, compilation, clarabel,
+verification) and one re-solve at another rate. The routes side by side: ``clarabel`` (the conic
+program written out and handed to clarabel, the default) against the baseline ``cvxpy`` (the same
+program stated in cvxpy and compiled by it, the route before certify/conic.py), interleaved in this
+process, with their results compared (gamma, verdict).
 
-    python benchmarks/bench_sdp.py                 # the current code
-    python benchmarks/bench_sdp.py --old DIR       # against copies of trigsdp.py, certificate.py and
-                                                   # lyapunov.py in DIR, interleaved in this process,
-                                                   # with the results compared (gamma, verdict)
+    python benchmarks/bench_sdp.py [--repeat N]
 
-Times are the best of ``--repeat`` runs (the machine's speed drifts); ratios are old / new.
+Times are the best of ``--repeat`` runs (the machine's speed drifts); ratios are cvxpy / clarabel.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import sys
 import time
-import types
-from pathlib import Path
 
-import cvxpy as cp
 import numpy as np
 
-from ebvs_cert.certify import lyapunov
 from ebvs_cert.certify.ltv import PeriodicSystem, floquet
+from ebvs_cert.certify.lyapunov import PeriodicLyapunovProblem
 from ebvs_cert.certify.orbit import orbit_system
 from ebvs_cert.setup import paper_setup
 
 RANDOM_SYSTEMS = 12
 SEED = 2026
 REPEAT = 3
-OLD_MODULES = ("trigsdp", "certificate", "lyapunov")
-
-
-def load_old(folder: Path) -> types.ModuleType:
-    """The old lyapunov module from copies in ``folder``, importing the old trigsdp / certificate."""
-    for name in OLD_MODULES:
-        path = folder / f"{name}.py"
-        src = path.read_text()
-        for other in OLD_MODULES:
-            src = src.replace(f"from .{other} import", f"from ._old_{other} import")
-        full = f"ebvs_cert.certify._old_{name}"
-        mod = types.ModuleType(full)
-        mod.__file__, mod.__package__ = str(path), "ebvs_cert.certify"
-        sys.modules[full] = mod
-        exec(compile(src, str(path), "exec"), mod.__dict__)
-    return sys.modules["ebvs_cert.certify._old_lyapunov"]
+ROUTES = ("cvxpy", "clarabel")
 
 
 def random_system(rng: np.random.Generator, n: int) -> PeriodicSystem:
@@ -76,29 +57,22 @@ def cases() -> list[tuple[str, list[tuple[PeriodicSystem, int, float, float]]]]:
             (f"{RANDOM_SYSTEMS} random, degree 2", rand)]
 
 
-def run(mod: types.ModuleType, items: list) -> tuple[float, float, float, float, list]:
-    """(build + compile s, build + first solve s, re-solve s, verification s, results) over the items.
-
-    The compilation is cvxpy's ``get_problem_data`` (which the first solve then reuses from its cache).
-    """
-    compiled = first = again = verify = 0.0
+def run(backend: str, items: list) -> tuple[float, float, float, list]:
+    """(build + first solve s, re-solve s, verification s, results) over the items."""
+    first = again = verify = 0.0
     results = []
     for s, degree, a1, a2 in items:
         t0 = time.perf_counter()
-        prob = mod.PeriodicLyapunovProblem(s, degree)
-        prob.alpha.value = a1
-        prob.problem.get_problem_data(cp.CLARABEL)
-        tc = time.perf_counter()
+        prob = PeriodicLyapunovProblem(s, degree, backend=backend)
         c1 = prob.solve(a1)
         t1 = time.perf_counter()
         c2 = prob.solve(a2)
         t2 = time.perf_counter()
-        compiled += tc - t0
         first += t1 - t0
         again += t2 - t1
         verify += c1.verify_seconds + c2.verify_seconds
         results.append((c1, c2))
-    return compiled, first, again, verify, results
+    return first, again, verify, results
 
 
 def compare(old: list, new: list) -> tuple[float, int]:
@@ -114,32 +88,27 @@ def compare(old: list, new: list) -> tuple[float, int]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--old", type=Path, help="folder with the old trigsdp.py, certificate.py, lyapunov.py")
     ap.add_argument("--repeat", type=int, default=REPEAT)
     args = ap.parse_args()
-    versions = {"new": lyapunov}
-    if args.old is not None:
-        versions = {"old": load_old(args.old), "new": lyapunov}
-    print(f"periodic-Lyapunov SDP: build + first solve, re-solve (best of {args.repeat}, seconds)")
-    head = f"{'case':<22} {'code':<5} {'build+compile':>13} {'build+1st':>10} {'re-solve':>9} {'verify':>7}"
-    print(head + ("   ratios old/new: b+compile  b+1st  re-solve   max rel d(gamma)  verdicts differ"
-                  if len(versions) > 1 else ""))
+    print(f"periodic-Lyapunov SDP: build + first solve, re-solve (best of {args.repeat}, seconds); "
+          "baseline: the cvxpy route")
+    print(f"{'case':<22} {'route':<9} {'build+1st':>10} {'re-solve':>9} {'verify':>7}"
+          "   ratios cvxpy/clarabel: b+1st  re-solve   max rel d(gamma)  verdicts differ")
     for name, items in cases():
         best: dict[str, list] = {}
         for _ in range(args.repeat):
-            for key, mod in versions.items():  # interleaved: drift hits both alike
-                r = run(mod, items)
-                if key not in best:
-                    best[key] = list(r)
+            for route in ROUTES:  # interleaved: drift hits both alike
+                r = run(route, items)
+                if route not in best:
+                    best[route] = list(r)
                 else:
-                    best[key][:4] = [min(x, y) for x, y in zip(best[key][:4], r[:4])]
-        for key, (compiled, first, again, verify, _) in best.items():
-            line = f"{name:<22} {key:<5} {compiled:>13.3f} {first:>10.3f} {again:>9.3f} {verify:>7.3f}"
-            if key == "new" and "old" in best:
-                o = best["old"]
-                d, flips = compare(o[4], best["new"][4])
-                line += (f"   {o[0] / compiled:>21.2f}x {o[1] / first:>5.2f}x {o[2] / again:>5.2f}x"
-                         f"   {d:>16.2e}  {flips:>15d}")
+                    best[route][:3] = [min(x, y) for x, y in zip(best[route][:3], r[:3])]
+        for route, (first, again, verify, _) in best.items():
+            line = f"{name:<22} {route:<9} {first:>10.3f} {again:>9.3f} {verify:>7.3f}"
+            if route == "clarabel":
+                o = best["cvxpy"]
+                d, flips = compare(o[3], best["clarabel"][3])
+                line += f"   {o[0] / first:>26.2f}x {o[1] / again:>8.2f}x   {d:>16.2e}  {flips:>15d}"
             print(line)
 
 
