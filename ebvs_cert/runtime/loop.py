@@ -37,6 +37,9 @@ from .streaming import StreamingCounter
 
 __all__ = ["RuntimeConfig", "Watchdog", "RunSummary", "run", "warm_up"]
 
+#: The silence [windows] in :func:`warm_up`'s stream: longer than the counter's buffer.
+WARM_UP_GAP = 1000
+
 #: A control law: (t [s], xv_hat [m^2/s], v_hat [m/s]) -> duty u.
 Law = Callable[[float, float, float], float]
 
@@ -181,9 +184,10 @@ def warm_up(setup: Setup, law: Law, fused: bool) -> float:
     numba's first call in a process costs about a second (its registries and the cached
     kernels' code): spent on the first chunk of a live stream, the car would run uncontrolled
     meanwhile and the camera's datagrams would queue behind it (seen: the simulated loop lost
-    its orbit when nothing had warmed the kernels before). Two events two windows apart,
-    counted by the same path as the stream (fused EVT 3.0 words or decoded events), and one
-    call of the law.
+    its orbit when nothing had warmed the kernels before). Two events two windows apart, then
+    one after a silence of :data:`WARM_UP_GAP` windows (a chunk that spans more windows than
+    the counter's buffer takes a second kernel), counted by the same path as the stream (fused
+    EVT 3.0 words or decoded events), and one call of the law.
 
     Parameters
     ----------
@@ -203,12 +207,17 @@ def warm_up(setup: Setup, law: Law, fused: bool) -> float:
     t0 = time.perf_counter()
     W = int(round(setup.control.dt * 1e6))
     counter = StreamingCounter(setup_kernels(setup), W, width=setup.camera.width, height=setup.camera.height)
-    ev = np.zeros(2, EVENT_DTYPE)
-    ev["x"], ev["y"], ev["p"], ev["t"] = setup.camera.width // 2, setup.camera.height // 2, 1, (0, 2 * W)
+    ev = np.zeros(3, EVENT_DTYPE)
+    ev["x"], ev["y"], ev["p"] = setup.camera.width // 2, setup.camera.height // 2, 1
+    ev["t"] = (0, 2 * W, WARM_UP_GAP * W)
     if fused:
-        list(counter.feed_evt3_words(encode_evt3(ev), np.zeros(8, np.int64)))
+        words, st = encode_evt3(ev), np.zeros(8, np.int64)
+        cut = len(encode_evt3(ev[:2]))
+        list(counter.feed_evt3_words(words[:cut], st))
+        list(counter.feed_evt3_words(words[cut:], st))
     else:
-        list(counter.feed(ev))
+        list(counter.feed(ev[:2]))
+        list(counter.feed(ev[2:]))
     counter.flush()
     law(0.0, 0.0, 0.0)
     return time.perf_counter() - t0

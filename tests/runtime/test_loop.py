@@ -217,9 +217,14 @@ def test_warm_up_leaves_nothing_to_load_on_the_first_chunk(paper, recording, fus
     W = int(round(paper.control.dt * 1e6))
     counter = StreamingCounter(setup_kernels(paper), W, width=paper.camera.width, height=paper.camera.height)
     ev = recording.events[:20000]
+    # then, after a silence longer than the counter's buffer, one more event
+    late = ev[-1:].copy()
+    late["t"] += 500 * W
     if fused:
-        windows = list(counter.feed_evt3_words(encode_evt3(ev), np.zeros(8, np.int64)))
+        st, words = np.zeros(8, np.int64), encode_evt3(np.concatenate([ev, late]))
+        cut = len(encode_evt3(ev))  # the encoding of a prefix is a prefix of the encoding
+        windows = list(counter.feed_evt3_words(words[:cut], st)) + list(counter.feed_evt3_words(words[cut:], st))
     else:
-        windows = list(counter.feed(ev))
+        windows = list(counter.feed(ev)) + list(counter.feed(late))
     law(0.1, 0.0, 0.1)
-    assert windows and _loaded_signatures() == before
+    assert windows and windows[-1][0] >= 500 and _loaded_signatures() == before
