@@ -207,7 +207,7 @@ class LyapunovCertificate:
         )
 
 
-def solve_status(problem: cp.Problem) -> str:
+def solve_status(problem: cp.Problem, options: Mapping[str, Any] | None = None) -> str:
     """Solve with clarabel and report the status as text.
 
     cvxpy's warning on inaccurate solutions is silenced: the status says it, and the
@@ -217,6 +217,8 @@ def solve_status(problem: cp.Problem) -> str:
     ----------
     problem : cvxpy.Problem
         The compiled problem.
+    options : mapping, optional
+        clarabel's settings (default :data:`SOLVER_OPTIONS`).
 
     Returns
     -------
@@ -226,7 +228,7 @@ def solve_status(problem: cp.Problem) -> str:
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-            problem.solve(solver=SOLVER, **SOLVER_OPTIONS)
+            problem.solve(solver=SOLVER, **(SOLVER_OPTIONS if options is None else options))
         return str(problem.status)
     except cp.error.SolverError as exc:
         return f"solver_error: {exc}"

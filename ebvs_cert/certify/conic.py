@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -25,6 +24,8 @@ import clarabel
 import cvxpy as cp
 import numpy as np
 import scipy.sparse as sps
+
+from .certificate import solve_status
 
 __all__ = ["GramSDP", "GramSolution", "svec_map", "smat", "CLARABEL_STATUS", "BACKENDS"]
 
@@ -157,6 +158,7 @@ class GramSDP:
         D = sps.block_diag([svec_map(s) for s in self.sides], format="csr")
         self.n_svec = D.shape[1]
         self.rows = G.shape[0]
+        self._offsets = np.cumsum([0] + [s * (s + 1) // 2 for s in self.sides])
         if backend == "clarabel":
             self._G_svec = sps.csc_matrix(G @ D)
             self._psd_rows = sps.hstack([-sps.identity(self.n_svec, format="csc"),
@@ -204,19 +206,13 @@ class GramSDP:
         if not status.startswith("optimal"):
             return GramSolution(status, (), None, int(sol.iterations), time.perf_counter() - t0)
         z = np.asarray(sol.x, dtype=float)
-        offsets = np.cumsum([0] + [s * (s + 1) // 2 for s in self.sides])
-        grams = tuple(smat(z[a:b_], s) for a, b_, s in zip(offsets[:-1], offsets[1:], self.sides))
+        o = self._offsets
+        grams = tuple(smat(z[a:b_], s) for a, b_, s in zip(o[:-1], o[1:], self.sides))
         return GramSolution(status, grams, z[self.n_svec:], int(sol.iterations), time.perf_counter() - t0)
 
     def _solve_cvxpy(self, alpha: float, t0: float) -> GramSolution:
         self._alpha.value = alpha
-        try:
-            with warnings.catch_warnings():
-                warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-                self._problem.solve(solver="CLARABEL", **self.settings)
-        except cp.error.SolverError as exc:
-            return GramSolution(f"solver_error: {exc}", (), None, 0, time.perf_counter() - t0)
-        status = str(self._problem.status)
+        status = solve_status(self._problem, self.settings)
         stats = self._problem.solver_stats
         its = int(stats.num_iters) if stats is not None and stats.num_iters is not None else 0
         if not status.startswith("optimal") or self._w.value is None:

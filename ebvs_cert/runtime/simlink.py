@@ -21,7 +21,7 @@ import numpy as np
 from ..events import encode_evt3
 from ..setup import Setup, paper_setup
 from ..sim.closed_loop import orbit_metrics, rk4_window
-from ..sim.dvs import DvsCamera, DvsParams
+from ..sim.dvs import DvsCamera, DvsParams, load_camera_kernels
 from ..sim.study import calibrate_alphas
 from .actuators import PACKET, UdpActuator, unpack_command
 from .loop import RuntimeConfig, run
@@ -90,12 +90,8 @@ def camera_process(setup: Setup, events_addr: tuple[str, int], command_port: int
     error = None
     # the first window's kernels (plant, camera, encoder) are loaded before the clock starts,
     # on a throwaway camera: numba's first call in a process takes about a second
-    spare = DvsCamera(setup, DvsParams(), store_events=True)
-    spare.start(x)
     rk4_window(x, v, 0.0, 0.0, dt, SUBSTEPS, pf, pb, pl.beta, bt, bx, bv)
-    spare.advance(bt, bx)
-    warm = spare.pop_events()
-    encode_evt3(warm[np.argsort(warm["t"], kind="stable")])
+    encode_evt3(load_camera_kernels(setup, DvsParams(), bt, bx))
     time.sleep(start_delay)
     wall0 = time.perf_counter()
     for k in range(n):

@@ -29,7 +29,7 @@ from ..codegen import load
 from ..exceptions import ConfigError, SimulationError
 from ..model.estimator import resolve_alphas
 from ..setup import Setup, paper_setup
-from .dvs import DvsCamera, DvsParams
+from .dvs import DvsCamera, DvsParams, load_camera_kernels
 from .study import calibrate_alphas
 
 __all__ = ["SimConfig", "SimulationResult", "simulate", "orbit_metrics", "rk4_window", "plot_simulation",
@@ -386,9 +386,7 @@ def simulate(setup: Setup | None = None, cfg: SimConfig | None = None,
     # start-up (setup_seconds), not the loop's speed
     rk4_window(x, v, 0.0, 0.0, dt, nsub, pf, pb, beta, bt, bx, bv)
     if cam is not None:
-        spare = DvsCamera(setup, cfg.dvs, store_events=cfg.store_events)
-        spare.start(x - target(0.0))
-        spare.advance(bt, bx - target(0.0))
+        load_camera_kernels(setup, cfg.dvs, bt, bx - target(0.0))
     setup_s = time.perf_counter() - t_setup
     t_wall = time.perf_counter()
     for k in it:

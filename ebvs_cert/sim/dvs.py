@@ -41,7 +41,7 @@ from ..exceptions import ConfigError, SimulationError
 from ..setup import Camera, Kernel, Pattern, Setup, U
 from .dvs_kernel import column_grid, flag_buffer, window_events
 
-__all__ = ["DvsParams", "KernelSensor", "DvsCamera"]
+__all__ = ["DvsParams", "KernelSensor", "DvsCamera", "load_camera_kernels"]
 
 #: Lowest per-pixel threshold after the mismatch draw, relative to C.
 MIN_THRESHOLD = 0.1
@@ -444,3 +444,32 @@ class DvsCamera:
     def total_events(self) -> int:
         """Events produced so far (stored or not)."""
         return sum(s.total_events for s in self.sensors)
+
+
+def load_camera_kernels(setup: Setup, params: DvsParams, times: np.ndarray, x_rel: np.ndarray) -> np.ndarray:
+    """Run the camera's compiled kernels once, on a throwaway camera with its own generator.
+
+    numba's first call in a process costs about a second; a loop that runs against a clock
+    (the simulator's timing, the simulated camera of sim-in-the-loop) pays it here, before the
+    clock starts. The run's own camera is untouched.
+
+    Parameters
+    ----------
+    setup : Setup
+        Patterns, kernels and camera.
+    params : DvsParams
+        The camera's non-idealities.
+    times, x_rel : numpy.ndarray
+        One window's samples: times [s] and positions relative to the pattern [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        The throwaway camera's events of that window, in time order.
+    """
+    spare = DvsCamera(setup, params, store_events=True)
+    spare.start(float(x_rel[0]))
+    spare.advance(times, x_rel)
+    ev = spare.pop_events()
+    return ev[np.argsort(ev["t"], kind="stable")]
+
