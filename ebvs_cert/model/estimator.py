@@ -194,7 +194,7 @@ def derive_estimator(pattern: Pattern) -> EstimatorDerivation:
     ProfileError
         If the profile uses a reserved name or gives a zero estimator.
     """
-    f = pattern.expr
+    f = pattern.symbolic
     bad = {s.name for s in f.free_symbols} & RESERVED_NAMES
     if bad:
         raise ProfileError(

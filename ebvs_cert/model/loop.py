@@ -32,17 +32,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
-import sympy as sp
 
 from ..exceptions import ConfigError
 from ..setup import Plant, Setup
-from .control_law import SYM, T, law_expression
 
-__all__ = ["mode_constants", "SwitchedLaw", "WindowFlow", "closed_loop_field"]
+__all__ = ["mode_constants", "law_and_gradient", "SwitchedLaw", "WindowFlow", "closed_loop_field"]
 
 
 def mode_constants(plant: Plant, forward: bool) -> tuple[float, float, float]:
@@ -65,16 +62,36 @@ def mode_constants(plant: Plant, forward: bool) -> tuple[float, float, float]:
     return plant.p1_bwd, plant.p2_bwd, plant.p3_bwd
 
 
-@lru_cache(maxsize=1)
-def _law_functions() -> tuple[Any, Any]:
-    """Law (8) and its partial derivatives in (xv_hat, v_hat, p1, p2, p3), as numpy functions
-    (derived on first use)."""
-    s = SYM
-    u = law_expression(s)
-    args = (T, s.xv_hat, s.v_hat, s.p1, s.p2, s.p3, s.a, s.omega, s.K)
-    grad = [sp.diff(u, v) for v in (s.xv_hat, s.v_hat, s.p1, s.p2, s.p3)]
-    return sp.lambdify(args, u, "math"), sp.lambdify(args, grad, "math")
+def law_and_gradient(t: float, xv: float, vh: float, p1: float, p2: float, p3: float, a: float, w: float,
+                     K: float) -> tuple[float, float, float, float, float, float]:
+    """Law (8) with given constants, and its partial derivatives (paper eq. (8)):
 
+        u = (p3 + a omega p1 cos(omega t) - a omega^2 sin(omega t)
+             - K (xv_hat v_hat - a^3 omega^2 sin(omega t) cos^2(omega t))) / p2.
+
+    Plain arithmetic, so numba compiles this same function into the sampled loop's kernel;
+    tests check both against the symbolic :func:`~ebvs_cert.model.control_law.law_expression`.
+
+    Parameters
+    ----------
+    t : float
+        Time [s].
+    xv, vh : float
+        The fed-back estimates of x xdot [m^2/s] and xdot [m/s].
+    p1, p2, p3 : float
+        The law's plant constants.
+    a, w, K : float
+        Orbit amplitude [m], frequency [rad/s] and gain.
+
+    Returns
+    -------
+    tuple of float
+        (u, du/dxv, du/dvh, du/dp1, du/dp2, du/dp3).
+    """
+    s, c = math.sin(w * t), math.cos(w * t)
+    num = p3 + a * w * p1 * c - a * w * w * s - K * (xv * vh - a ** 3 * w * w * s * c * c)
+    u = num / p2
+    return u, -K * vh / p2, -K * xv / p2, a * w * c / p2, -u / p2, 1.0 / p2
 
 
 @dataclass(frozen=True)
@@ -175,14 +192,13 @@ class SwitchedLaw:
         sw = self.switching_variable(t, v_hat)
         s, ds = self.weight(sw)
         p = self.constants(s)
-        args = (t, xv_hat, v_hat, *p, *self._c)
-        u = _law_functions()[0](*args)
-        g = _law_functions()[1](*args)
-        du = np.array([g[0], g[1]], dtype=float)
+        g = law_and_gradient(t, xv_hat, v_hat, *p, *self._c)
+        u = g[0]
+        du = np.array([g[1], g[2]], dtype=float)
         if ds and self.setup.control.switch == "v_hat":
             pl = self.setup.plant
             dp = (pl.p1_fwd - pl.p1_bwd, pl.p2_fwd - pl.p2_bwd, pl.p3_fwd - pl.p3_bwd)
-            du[1] += ds * (g[2] * dp[0] + g[3] * dp[1] + g[4] * dp[2])
+            du[1] += ds * (g[3] * dp[0] + g[4] * dp[1] + g[5] * dp[2])
         return float(u), du
 
 
@@ -312,10 +328,9 @@ def closed_loop_field(setup: Setup, t: float, y: np.ndarray, forward: bool, law_
         u, g = law(t, x * v, v)
     else:
         pl = law.constants(1.0 if law_forward else 0.0)
-        args = (t, x * v, v, *pl, setup.orbit.a, setup.orbit.omega, setup.control.K)
-        u = _law_functions()[0](*args)
-        gg = _law_functions()[1](*args)
-        g = np.array([gg[0], gg[1]])
+        gg = law_and_gradient(t, x * v, v, *pl, setup.orbit.a, setup.orbit.omega, setup.control.K)
+        u = gg[0]
+        g = np.array([gg[1], gg[2]])
     acc = -p1 * v + p2 * u - p3
     du_dx = g[0] * v
     du_dv = g[0] * x + g[1]

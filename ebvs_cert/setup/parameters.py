@@ -22,7 +22,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import sympy as sp
 
 from ..exceptions import ConfigError, KernelError
 from .limits import Limits
@@ -468,7 +467,7 @@ class Setup:
             d = {}
             for g in dataclasses.fields(sub):
                 v = getattr(sub, g.name)
-                if isinstance(v, sp.Basic):
+                if g.name == "expr":  # a profile: its text (a sympy expression printed)
                     v = str(v)
                 elif g.name == "params":
                     v = dict(v)

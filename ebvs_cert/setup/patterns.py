@@ -1,5 +1,10 @@
 """Monitor patterns: a log-intensity profile f(u) with its parameters.
 
+A profile given as text is checked when the pattern is made (its syntax, its names, that it
+depends on u) without sympy, and parsed by sympy on first symbolic use
+(:attr:`Pattern.symbolic`): the loop models, which never look at the profile, do not pay for
+importing sympy.
+
 Examples
 --------
 >>> p = Pattern(expr="k*u", params={"k": 2.205e-3})
@@ -9,22 +14,76 @@ Examples
 
 from __future__ import annotations
 
+import ast
 from dataclasses import dataclass, field
-from typing import Any
-
-import sympy as sp
+from functools import cached_property
+from typing import TYPE_CHECKING, Any
 
 from ..exceptions import ProfileError
 from .validation import check_finite
 
-__all__ = ["U", "Pattern"]
+if TYPE_CHECKING:  # pragma: no cover
+    import sympy as sp
 
-#: The horizontal pixel coordinate of a profile f(u), relative to the principal point.
-U = sp.Symbol("u", real=True)
+    #: The horizontal pixel coordinate of a profile f(u), relative to the principal point.
+    U: sp.Symbol
+
+__all__ = ["U", "Pattern", "u_symbol"]
+
+#: Names a profile may use besides u and its parameters (sympy's constants); called names are functions.
+CONSTANTS = frozenset({"pi", "E", "I", "oo"})
+
+
+def u_symbol() -> sp.Symbol:
+    """The horizontal pixel coordinate u of a profile f(u) (``U``), relative to the principal point.
+
+    Returns
+    -------
+    sympy.Symbol
+        The real symbol ``u`` (sympy keeps one symbol per name and assumptions).
+    """
+    import sympy as sp  # the symbolic stack loads on first symbolic use
+
+    return sp.Symbol("u", real=True)
+
+
+def __getattr__(name: str) -> Any:
+    if name == "U":
+        return u_symbol()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _check_source(expr: str, param_names: set[str]) -> None:
+    """The checks of a text profile that need no sympy: syntax, names, dependence on u."""
+    try:
+        tree = ast.parse(expr.replace("^", "**").strip(), mode="eval")  # sympify reads ^ as **
+    except SyntaxError as exc:
+        raise ProfileError(f"cannot parse profile {expr!r}: {exc.msg}") from exc
+    called = {n.func.id for n in ast.walk(tree) if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)}
+    used = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)} - called
+    _check_names(expr, used, param_names)
+
+
+def _check_names(expr: Any, used: set[str], param_names: set[str]) -> None:
+    extra = used - {"u"} - param_names - CONSTANTS
+    if extra:
+        raise ProfileError(
+            f"profile {expr!r} must be a function of u alone, but it also depends "
+            f"on {sorted(extra)}; give them values as parameters "
+            f"(e.g. params={{{sorted(extra)[0]!r}: 1.0}})"
+        )
+    if "u" not in used:
+        raise ProfileError(
+            f"profile {expr!r} does not depend on u: a uniform pattern produces no "
+            "events under horizontal motion"
+        )
 
 
 def _parse_profile(expr: Any, param_names: set[str]) -> sp.Expr:
-    local = {name: sp.Symbol(name, positive=True) for name in param_names}
+    import sympy as sp  # the symbolic stack loads on first symbolic use
+
+    U = u_symbol()
+    local: dict[str, Any] = {name: sp.Symbol(name, positive=True) for name in param_names}
     local["u"] = U
     try:
         e = sp.sympify(expr, locals=local) if isinstance(expr, str) else sp.sympify(expr)
@@ -42,9 +101,10 @@ class Pattern:
     """A horizontally varying log-intensity pattern f(u) on the monitor.
 
     ``expr`` is a sympy expression (or string) in ``u`` [px] and in the named
-    parameters of ``params``; parameters without a value stay symbolic in the
-    symbolic derivations (Theorem 1). Every parameter is a *positive* sympy
-    symbol, so a value must be > 0: write a sign into the expression instead.
+    parameters of ``params``, kept as given; :attr:`symbolic` is its sympy expression.
+    Parameters without a value stay symbolic in the symbolic derivations (Theorem 1).
+    Every parameter is a *positive* sympy symbol, so a value must be > 0: write a sign
+    into the expression instead.
 
     Parameters
     ----------
@@ -59,7 +119,9 @@ class Pattern:
     ------
     ProfileError
         If the expression cannot be parsed, depends on anything but u and the parameters,
-        does not depend on u, or a parameter value is zero or negative.
+        does not depend on u, or a parameter value is zero or negative (for a text, what
+        only sympy can tell, such as ``u - u`` not depending on u, is raised by
+        :attr:`symbolic`).
     ConfigError
         If a parameter value is not a finite number.
     """
@@ -85,26 +147,40 @@ class Pattern:
                         f"in the expression (e.g. '-{k}*u' with {k} = {abs(v) or 1.0!r})"
                     )
         object.__setattr__(self, "params", tuple(sorted(params.items())))
-        e = _parse_profile(self.expr, set(params))
-        extra = {s.name for s in e.free_symbols} - {"u"} - set(params)
-        if extra:
-            raise ProfileError(
-                f"profile {self.expr!r} must be a function of u alone, but it also depends "
-                f"on {sorted(extra)}; give them values as parameters "
-                f"(e.g. params={{{sorted(extra)[0]!r}: 1.0}})"
-            )
-        if U not in e.free_symbols:
-            raise ProfileError(
-                f"profile {self.expr!r} does not depend on u: a uniform pattern produces no "
-                "events under horizontal motion"
-            )
-        object.__setattr__(self, "expr", e)
+        if isinstance(self.expr, str):
+            _check_source(self.expr, set(params))
+        else:  # a sympy expression: sympy is loaded already, so check it in full now
+            self.__dict__["symbolic"] = self._parsed()
         lo, hi = self.u_range
         check_finite("Pattern.u_range[0]", lo)
         check_finite("Pattern.u_range[1]", hi)
         if not lo < hi:
             raise ProfileError(f"Pattern.u_range must be increasing, got {self.u_range}")
         object.__setattr__(self, "u_range", (float(lo), float(hi)))
+
+    def _parsed(self) -> sp.Expr:
+        names = {name for name, _ in self.params}
+        e = _parse_profile(self.expr, names)
+        symbols = e.free_symbols
+        _check_names(self.expr, {s.name for s in symbols}, names)
+        if u_symbol() not in symbols:
+            raise ProfileError(
+                f"profile {self.expr!r} does not depend on u: a uniform pattern produces no "
+                "events under horizontal motion"
+            )
+        return e
+
+    @cached_property
+    def symbolic(self) -> sp.Expr:
+        """The profile f(u) as a sympy expression (parsed on first use).
+
+        Raises
+        ------
+        ProfileError
+            If sympy cannot read the text, or the expression does not depend on u once
+            simplified (``u - u``).
+        """
+        return self._parsed()
 
     @property
     def param_dict(self) -> dict[str, float | None]:
@@ -120,7 +196,7 @@ class Pattern:
             ``{name: positive symbol}`` for each parameter that appears in ``expr``.
         """
         names = {name for name, _ in self.params}
-        return {s.name: s for s in self.expr.free_symbols if s.name in names}
+        return {s.name: s for s in self.symbolic.free_symbols if s.name in names}
 
     def numeric_expr(self) -> sp.Expr:
         """``expr`` with every parameter that has a value substituted.
@@ -142,6 +218,6 @@ class Pattern:
                 if v is None:
                     raise ProfileError(f"parameter {name!r} needs a value for numeric work")
                 subs[syms[name]] = v
-        return self.expr.subs(subs)
+        return self.symbolic.subs(subs)
 
 

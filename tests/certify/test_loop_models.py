@@ -21,6 +21,7 @@ from ebvs_cert.certify.sampled import SampledLoop
 from ebvs_cert.certify.sampled_kernel import law_and_gradient
 from ebvs_cert.exceptions import ConfigError
 from ebvs_cert.model.control_law import SYM, T, law_expression
+from ebvs_cert.model.loop import law_and_gradient as law_formula
 
 #: The compiled period map agrees with the Python step to this (relative to the entry sizes).
 KERNEL_RTOL = 1e-9
@@ -58,7 +59,9 @@ def test_compiled_period_map_is_the_python_step(paper, switch, m, law_error):
     assert notes == ref_notes
 
 
-def test_compiled_law_is_the_symbolic_law():
+@pytest.mark.parametrize("law", [law_and_gradient, law_formula], ids=["compiled", "python"])
+def test_compiled_law_is_the_symbolic_law(law):
+    """The compiled kernel's law and the Python step's (the same function) against sympy."""
     s = SYM
     args = (T, s.xv_hat, s.v_hat, s.p1, s.p2, s.p3, s.a, s.omega, s.K)
     u = law_expression(s)
@@ -66,7 +69,7 @@ def test_compiled_law_is_the_symbolic_law():
     rng = np.random.default_rng(4)
     for _ in range(50):
         vals = rng.uniform([0, -0.1, -1, 1, 2, 0.5, 0.1, 1, 0.5], [2, 0.1, 1, 5, 8, 3, 0.3, 6, 3])
-        assert np.allclose(law_and_gradient(*vals), f(*vals), rtol=1e-12, atol=1e-12)
+        assert np.allclose(law(*vals), f(*vals), rtol=1e-12, atol=1e-12)
 
 
 @pytest.mark.parametrize("n", [2, 5, 8])
