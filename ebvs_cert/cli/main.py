@@ -40,7 +40,7 @@ DEBUG_ENV = "EBVS_DEBUG"
 _JSON_HELP = "print a JSON object instead of a table"
 _CONFIG_HELP = "TOML file overriding the paper's setup"
 _SWITCH_HELP = ("what picks law (8)'s forward/backward constants: v_hat (the paper) or the orbit's "
-                "reference velocity (default: the setup's, v_hat)")
+                "reference velocity (default: the setup's [control] switch; reference in the default setup)")
 
 
 class _UsageError(Exception):

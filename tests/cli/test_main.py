@@ -186,3 +186,13 @@ def test_in_process_no_traceback(tmp_path, monkeypatch, capsys, argv, code):
     monkeypatch.chdir(tmp_path)
     assert main(argv) == code
     _check_refusal(code, capsys.readouterr().err)
+
+
+def test_law_switch_help_names_the_default_setups_switch():
+    """The help of --law-switch states the default setup's [control] switch (it said v_hat while
+    the default was reference)."""
+    from ebvs_cert.setup import Control
+
+    sub = dict(_all_parsers())["certify"]
+    (action,) = [a for a in sub._actions if "--law-switch" in a.option_strings]
+    assert f"{Control().switch} in the default setup" in action.help
