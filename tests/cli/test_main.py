@@ -10,6 +10,7 @@ import pytest
 
 import ebvs_cert
 from ebvs_cert.cli.main import EXIT_INTERNAL, EXIT_USAGE, build_parser, main
+from ebvs_cert.setup import Control
 
 #: The module (``ebvs_cert.cli.main`` the attribute is the function of that name).
 cli_main = importlib.import_module("ebvs_cert.cli.main")
@@ -191,8 +192,6 @@ def test_in_process_no_traceback(tmp_path, monkeypatch, capsys, argv, code):
 def test_law_switch_help_names_the_default_setups_switch():
     """The help of --law-switch states the default setup's [control] switch (it said v_hat while
     the default was reference)."""
-    from ebvs_cert.setup import Control
-
     sub = dict(_all_parsers())["certify"]
     (action,) = [a for a in sub._actions if "--law-switch" in a.option_strings]
     assert f"{Control().switch} in the default setup" in action.help
