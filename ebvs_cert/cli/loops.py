@@ -10,9 +10,10 @@ import argparse
 from typing import Any
 
 from ..certify.loop_models import LoopCertificate, certify_plant_loop, certify_sampled_loop
+from ..certify.loop_plots import plot_phase_rates
 from ..exceptions import ConfigError
 from ..setup import Setup
-from .common import not_certified, print_json, progress
+from .common import check_figure_path, not_certified, print_json, progress
 from .setup_args import load_cli_setup
 
 __all__ = ["cmd_certify_loop", "certify_loop", "loop_report", "print_loop_table"]
@@ -69,7 +70,8 @@ def cmd_certify_loop(args: argparse.Namespace) -> int:
     Parameters
     ----------
     args : argparse.Namespace
-        ``config``, ``model``, ``phases``, ``error_bound``, ``no_iss``, ``law_switch`` and ``json``.
+        ``config``, ``model``, ``phases``, ``error_bound``, ``no_iss``, ``law_switch``, ``plot``
+        (sampled only) and ``json``.
 
     Returns
     -------
@@ -80,11 +82,17 @@ def cmd_certify_loop(args: argparse.Namespace) -> int:
     if args.model == "plant" and getattr(args, "error_bound", "setup") != "setup":
         raise ConfigError("--error-bound theorem1 is the sampled model's (per-window bounds); --model plant "
                           "takes the error bound of [iss]")
+    plot = check_figure_path(args.plot, "--plot") if getattr(args, "plot", None) else None
+    if plot is not None and args.model != "sampled":
+        raise ConfigError(f"--plot draws the sampled model's rate against the grid's phase, not --model {args.model}")
     steps = f"certify --model {args.model}: orbit, lifted monodromy, certificate" + (
         "" if args.no_iss else ", worst-case radii")
     with progress(steps, enabled=not args.json):
         cert = certify_loop(setup, args.model, not args.no_iss, args.phases, getattr(args, "error_bound", "setup"))
     out = loop_report(setup, cert)
+    if plot is not None:
+        plot_phase_rates(out, plot)
+        out["plot"] = str(plot.absolute())
     if args.json:
         print_json(out)
     else:
@@ -131,6 +139,8 @@ def print_loop_table(out: dict[str, Any]) -> None:
     for n in out["notes"][:5]:
         print(f"note: {n}")
     print(f"covers: {out['covers']}")
+    if out.get("plot"):
+        print(f"plot                     {out['plot']}")
     print(out["status"])
 
 

@@ -200,6 +200,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="degree N of the trig polynomial P(t) (--model paper, default 4); refused when the SDP "
                         "would not fit the machine (degree <= 24 for the paper's orbit)")
     s.add_argument("--no-iss", action="store_true", help="skip the ISS radii")
+    s.add_argument("--plot", metavar="FILE.png",
+                   help="draw --model sampled's exact and certified rate against the window grid's phase")
     s.add_argument("--json", action="store_true", help=_JSON_HELP)
     _handler(s, "certify", "cmd_certify")
 
@@ -425,7 +427,10 @@ def _dispatch(args: argparse.Namespace) -> int:
                 raise ConfigError(f"--degree is the paper model's (the degree of P(t)); --model {args.model} "
                                   "certifies a lifted discrete system: drop --degree or add --model paper")
             module, func = "loops", "cmd_certify_loop"  # without the SDP stack: a faster start
-        elif args.degree is None:
+        if args.plot and args.model != "sampled":
+            raise ConfigError(f"--plot draws the rate against the window grid's phase, the sampled model's; "
+                              f"--model {args.model} has no window grid: use --model sampled")
+        if args.model in ("paper", "all") and args.degree is None:
             args.degree = DEFAULT_PAPER_DEGREE
     handler = getattr(importlib.import_module(f"{__package__}.{module}"), func)
     return int(handler(args) or 0)

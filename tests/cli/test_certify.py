@@ -339,3 +339,19 @@ def test_bad_executor_exit_2(capsys, command, spec):
     assert main([command, "--executor", spec]) == 2
     assert "executor" in one_line_error(capsys)
 
+
+
+def test_certify_plot_writes_the_rate_against_the_phase(tmp_path, capsys):
+    out = tmp_path / "rates"
+    assert main(["certify", "--phases", "2", "--no-iss", "--plot", str(out), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["plot"] == str((tmp_path / "rates.png").absolute())
+    assert (tmp_path / "rates.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("model", ["plant", "paper"])
+def test_certify_plot_is_the_sampled_models(model, tmp_path, capsys):
+    assert main(["certify", "--model", model, "--plot", str(tmp_path / "r.png")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--plot" in err[0] and "sampled" in err[0]
+    assert not (tmp_path / "r.png").exists()
