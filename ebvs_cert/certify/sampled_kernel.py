@@ -6,9 +6,10 @@ closed form, with each window's Jacobians. It is the Python step of
 :mod:`ebvs_cert.certify.sampled` compiled with numba (tests check the two agree to
 rounding on every window); the Python step stays the readable reference.
 
-Law (8) is :func:`ebvs_cert.model.loop.law_and_gradient` (plain arithmetic, the same function
-the Python step calls) compiled here; tests check it and its gradient against the symbolic
-:func:`~ebvs_cert.model.control_law.law_expression`.
+Law (8) appears here as its formula, the same as the Python step's
+:func:`ebvs_cert.model.loop.law_and_gradient` (a copy in this file: numba's on-disk cache
+would not see a change in another file); tests check both and their gradients against the
+symbolic :func:`~ebvs_cert.model.control_law.law_expression`.
 
 Flags per window (bits of ``flags``): :data:`TIE_Q`, :data:`TIE_L` (the median ties),
 :data:`HIGH_GAIN_ZONE`, :data:`SATURATED`, :data:`STUCK`, :data:`ZERO_VELOCITY`.
@@ -20,8 +21,6 @@ import math
 
 import numba
 import numpy as np
-
-from ..model.loop import law_and_gradient as law_formula
 
 __all__ = ["period_map", "law_and_gradient", "TIE_Q", "TIE_L", "HIGH_GAIN_ZONE", "SATURATED", "STUCK",
            "ZERO_VELOCITY"]
@@ -40,8 +39,16 @@ STUCK = 16
 ZERO_VELOCITY = 32
 
 
-#: Law (8) and its gradient: :func:`ebvs_cert.model.loop.law_and_gradient`, compiled.
-law_and_gradient = numba.njit(cache=True)(law_formula)
+@numba.njit(cache=True)
+def law_and_gradient(t, xv, vh, p1, p2, p3, a, w, K):  # pragma: no cover - compiled
+    """Law (8): u and its partial derivatives in (xv_hat, v_hat, p1, p2, p3), as
+    :func:`ebvs_cert.model.loop.law_and_gradient`. Its own copy, not that function compiled:
+    numba's cache checks only this file, so a kernel calling a function of another file would
+    keep running the old code after that file changed."""
+    s, c = math.sin(w * t), math.cos(w * t)
+    num = p3 + a * w * p1 * c - a * w * w * s - K * (xv * vh - a ** 3 * w * w * s * c * c)
+    u = num / p2
+    return u, -K * vh / p2, -K * xv / p2, a * w * c / p2, -u / p2, 1.0 / p2
 
 
 @numba.njit(cache=True, inline="always")

@@ -69,8 +69,9 @@ def law_and_gradient(t: float, xv: float, vh: float, p1: float, p2: float, p3: f
         u = (p3 + a omega p1 cos(omega t) - a omega^2 sin(omega t)
              - K (xv_hat v_hat - a^3 omega^2 sin(omega t) cos^2(omega t))) / p2.
 
-    Plain arithmetic, so numba compiles this same function into the sampled loop's kernel;
-    tests check both against the symbolic :func:`~ebvs_cert.model.control_law.law_expression`.
+    Plain arithmetic (no sympy on the loop models' path); the sampled loop's compiled kernel
+    carries the same formula, and tests check both against the symbolic
+    :func:`~ebvs_cert.model.control_law.law_expression`.
 
     Parameters
     ----------
