@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from .. import model  # Theorem 1's estimator (sympy) loads on first use: only error_bound="theorem1"
+from .. import model as estimator_pkg  # Theorem 1 (sympy) loads on first use: error_bound="theorem1"
 from ..exceptions import CertificationError, ConfigError
 from ..setup import Plant, Setup
 from .between import between_instants
@@ -239,12 +239,12 @@ def window_error_bounds(setup: Setup, orb: SampledOrbit, margin: float = ENVELOP
     acc = np.where(fwd, -pl.p1_fwd * v + pl.p2_fwd * orb.u - pl.p3_fwd, -pl.p1_bwd * v + pl.p2_bwd * orb.u - pl.p3_bwd)
     half = 0.5 * float(x.max() - x.min())
     mid = 0.5 * float(x.max() + x.min())
-    env = model.MotionEnvelope(mid - margin * half, mid + margin * half, margin * float(np.abs(v).max()),
-                         margin * float(np.abs(acc).max()))
+    env = estimator_pkg.MotionEnvelope(mid - margin * half, mid + margin * half, margin * float(np.abs(v).max()),
+                                       margin * float(np.abs(acc).max()))
     out: dict[str, Any] = {"envelope": {"x_min": env.x_min, "x_max": env.x_max, "v_max": env.v_max,
                                         "a_max": env.a_max, "margin": margin}}
     for key, pattern, kernel in (("q", setup.pattern_q, setup.kernel_q), ("l", setup.pattern_l, setup.kernel_l)):
-        b = model.estimator_bounds(pattern, kernel, setup.camera, env, dt)
+        b = estimator_pkg.estimator_bounds(pattern, kernel, setup.camera, env, dt)
         per = 1.0 / (abs(b.constant) * dt)
         out[f"eps_{key}"] = b.bound(dt) * per + b.approx  # plus sup |estimate - x xdot (xdot)| over env
         out[f"approx_{key}"] = b.approx
