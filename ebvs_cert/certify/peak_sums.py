@@ -14,11 +14,12 @@ three times as long to compile on a fresh machine for the same speed-up).
 from __future__ import annotations
 
 import math
-import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numba
 import numpy as np
+
+from ..executor import default_workers
 
 __all__ = ["peak_sums"]
 
@@ -98,13 +99,6 @@ def _peak_rows(A, G, d, C, tail_tol, max_periods, k0, k1):  # pragma: no cover -
     return total, tail, periods
 
 
-def _workers() -> int:
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not on Linux
-        return max(1, os.cpu_count() or 1)
-
-
 def peak_sums(A: np.ndarray, B: np.ndarray, d: np.ndarray, C: np.ndarray, tail_tol: float, max_periods: int
               ) -> tuple[np.ndarray, np.ndarray, int]:
     """Worst-case sums over the past, per step k of the period and row c of C.
@@ -141,7 +135,7 @@ def peak_sums(A: np.ndarray, B: np.ndarray, d: np.ndarray, C: np.ndarray, tail_t
     """
     N = A.shape[0]
     G = _responses(A, B)
-    parts = min(_workers(), N)
+    parts = min(default_workers(), N)
     edges = [N * i // parts for i in range(parts + 1)]
     if parts == 1:
         return _peak_rows(A, G, d, C, tail_tol, max_periods, 0, N)
