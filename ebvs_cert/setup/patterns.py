@@ -160,14 +160,8 @@ class Pattern:
 
     def _parsed(self) -> sp.Expr:
         names = {name for name, _ in self.params}
-        e = _parse_profile(self.expr, names)
-        symbols = e.free_symbols
-        _check_names(self.expr, {s.name for s in symbols}, names)
-        if u_symbol() not in symbols:
-            raise ProfileError(
-                f"profile {self.expr!r} does not depend on u: a uniform pattern produces no "
-                "events under horizontal motion"
-            )
+        e = _parse_profile(self.expr, names)  # maps any symbol named u to the real u
+        _check_names(self.expr, {s.name for s in e.free_symbols}, names)
         return e
 
     @cached_property
