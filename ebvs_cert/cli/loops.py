@@ -82,9 +82,8 @@ def cmd_certify_loop(args: argparse.Namespace) -> int:
     if args.model == "plant" and getattr(args, "error_bound", "setup") != "setup":
         raise ConfigError("--error-bound theorem1 is the sampled model's (per-window bounds); --model plant "
                           "takes the error bound of [iss]")
+    # --plot with another model is refused by the dispatcher, and by plot_phase_rates itself
     plot = check_figure_path(args.plot, "--plot") if getattr(args, "plot", None) else None
-    if plot is not None and args.model != "sampled":
-        raise ConfigError(f"--plot draws the sampled model's rate against the grid's phase, not --model {args.model}")
     steps = f"certify --model {args.model}: orbit, lifted monodromy, certificate" + (
         "" if args.no_iss else ", worst-case radii")
     with progress(steps, enabled=not args.json):
