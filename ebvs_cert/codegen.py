@@ -13,7 +13,11 @@ casadi_real* w, int mem)`` with the ``_work``/``_n_in`` helpers, declared in
   a standalone program. Define ``EBVS_NO_MAIN`` to leave it out (shared builds do).
 
 Builds are cached by a SHA-256 of the source, the CasADi version, the compiler
-and its flags, never by file name; the compiler's exit status is checked.
+and its flags, never by file name; the compiler's exit status is checked. :func:`load`
+also remembers which build a setup's law gave (by the law's parameters and switch, the
+compiler, the package's source and the libraries' versions, :func:`~ebvs_cert.cache.cached_result`),
+so a simulation or a runtime that loads a law it loaded before imports neither sympy nor
+CasADi.
 """
 
 from __future__ import annotations
@@ -30,8 +34,10 @@ from typing import Any
 
 import numpy as np
 
+from . import model as model_pkg
+from .cache import cache_dir, cached_result
 from .exceptions import CodegenError
-from .model.control_law import PARAM_NAMES, casadi_law, law_parameters
+from .model.loop import PARAM_NAMES, law_parameters
 from .setup import Setup, paper_setup
 
 __all__ = [
@@ -171,7 +177,7 @@ def generate(out_dir: str | Path, setup: Setup | None = None, parametric: bool =
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise CodegenError(f"cannot create output directory {out}: {exc}") from exc
-    F = casadi_law(setup, parametric=parametric)
+    F = model_pkg.casadi_law(setup, parametric=parametric)
     if name != "ebvs_control":
         F = F.wrap_as(name) if hasattr(F, "wrap_as") else ca.Function(name, F.mx_in(), F.call(F.mx_in()))
     cg = ca.CodeGenerator(f"{name}.c", {"with_header": True})
@@ -211,19 +217,6 @@ def find_compiler() -> str:
         "no C compiler found (looked for $CC, cc, gcc, clang); install one "
         "(e.g. 'apt-get install gcc') or set CC"
     )
-
-
-def cache_dir() -> Path:
-    """Build cache: $EBVS_CERT_CACHE, else ~/.cache/ebvs_cert.
-
-    Returns
-    -------
-    Path
-        The folder (created if missing).
-    """
-    d = Path(os.environ.get("EBVS_CERT_CACHE", Path.home() / ".cache" / "ebvs_cert"))
-    d.mkdir(parents=True, exist_ok=True)
-    return d
 
 
 def _build_key(source: bytes, compiler: str, flags: tuple[str, ...]) -> str:
@@ -407,8 +400,19 @@ def load(setup: Setup | None = None, out_dir: str | Path | None = None, parametr
         If generation, compilation or loading fails.
     """
     setup = setup or paper_setup()
-    with tempfile.TemporaryDirectory() as tmp:
-        gen = generate(out_dir or tmp, setup, parametric=parametric)
-        so = compile_shared(gen)
+    if out_dir is None:
+        key = {"law": law_parameters(setup), "switch": setup.control.switch, "parametric": parametric,
+               "compiler": find_compiler(), "flags": SHARED_FLAGS}
+        so = Path(cached_result("compiled_law", key, lambda: str(_build_law(setup, None, parametric))))
+        if not so.exists():  # the build was removed from the cache since: build it again (same path)
+            so = _build_law(setup, None, parametric)
+    else:
+        so = _build_law(setup, out_dir, parametric)
     params = np.array(list(law_parameters(setup).values())) if parametric else None
-    return CompiledLaw(so, gen.function, parametric=parametric, params=params)
+    return CompiledLaw(so, "ebvs_control", parametric=parametric, params=params)
+
+
+def _build_law(setup: Setup, out_dir: str | Path | None, parametric: bool) -> Path:
+    """Generate law (8) of ``setup`` (into ``out_dir``, else a temporary folder) and compile it (cached)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        return compile_shared(generate(out_dir or tmp, setup, parametric=parametric))

@@ -24,6 +24,25 @@ ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data"
 
 
+@pytest.fixture
+def two_fresh_processes(tmp_path):
+    """Run a Python snippet in two new processes, one after the other, on one new cache folder.
+
+    Returns a function of the code giving each run's printed words: the first run fills the
+    cache, the second finds it.
+    """
+    import subprocess
+
+    env = {**os.environ, "EBVS_CERT_CACHE": str(tmp_path / "cache")}
+    env.pop("EBVS_CERT_NO_RESULT_CACHE", None)
+
+    def run(code: str) -> list[list[str]]:
+        return [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                               env=env).stdout.split() for _ in range(2)]
+
+    return run
+
+
 @pytest.fixture(scope="session")
 def paper():
     from ebvs_cert.setup import paper_setup

@@ -155,3 +155,32 @@ def test_codegen_cli(tmp_path, capsys):
     assert d["function"] == "ebvs_control" and d["inputs"] == ["t", "xv_hat", "v_hat"]
     assert d["parameters"]["K"] == 1.5 and (tmp_path / "ebvs_control.c").exists()
     assert shutil.which("cc")
+
+
+def test_load_remembers_the_build_of_a_law(paper, inputs, tmp_path, monkeypatch):
+    """load() of a law it loaded before runs neither generator nor compiler, and gives the same law."""
+    monkeypatch.setenv("EBVS_CERT_CACHE", str(tmp_path / "fresh"))
+    monkeypatch.delenv("EBVS_CERT_NO_RESULT_CACHE", raising=False)
+    first = load(paper)
+    calls = []
+    real = codegen._build_law
+    monkeypatch.setattr(codegen, "_build_law", lambda *a: calls.append(a) or real(*a))
+    again = load(paper)
+    assert again.path == first.path and not calls
+    np.testing.assert_array_equal(again.batch(*inputs), numpy_law(paper)(*inputs))
+    import dataclasses
+
+    other = dataclasses.replace(paper, control=dataclasses.replace(paper.control, switch="v_hat"))
+    assert load(other).path != first.path and len(calls) == 1  # the switch is part of the law
+    first.path.unlink()  # a build removed from the cache is built again
+    assert load(paper).path == first.path and first.path.exists() and len(calls) == 2
+
+
+def test_a_law_loaded_before_loads_neither_sympy_nor_casadi(two_fresh_processes):
+    code = ("import sys\n"
+            "from ebvs_cert.codegen import load\n"
+            "u = load()(0.3, 0.01, 0.2)\n"
+            "print(repr(u), 'sympy' in sys.modules, 'casadi' in sys.modules)\n")
+    runs = two_fresh_processes(code)
+    assert runs[0][1:] == ["True", "True"] and runs[1][1:] == ["False", "False"]
+    assert runs[0][0] == runs[1][0]

@@ -13,9 +13,10 @@ from ..lazy import lazy_exports
 _LAZY = {
     **dict.fromkeys(("casadi_law", "law_expression", "linearisation", "numeric_linearisation", "numpy_law"),
                     "control_law"),
-    **dict.fromkeys(("EstimatorBounds", "EstimatorDerivation", "MotionEnvelope", "derive_estimator",
-                     "estimator_bounds", "estimator_function", "resolve_alphas", "theoretical_alphas"),
-                    "estimator"),
+    **dict.fromkeys(("EstimatorBounds", "EstimatorDerivation", "derive_estimator", "estimator_bounds",
+                     "estimator_function", "theoretical_alphas"), "estimator"),
+    "MotionEnvelope": "envelope",
+    "resolve_alphas": "alphas",
     "PlantModel": "plant",
 }
 
@@ -25,15 +26,15 @@ __getattr__, __dir__ = lazy_exports(__name__, _LAZY)
 
 
 if TYPE_CHECKING:  # pragma: no cover
+    from .alphas import resolve_alphas  # noqa: F401
     from .control_law import casadi_law, law_expression, linearisation, numeric_linearisation, numpy_law  # noqa: F401
+    from .envelope import MotionEnvelope  # noqa: F401
     from .estimator import (  # noqa: F401
         EstimatorBounds,
         EstimatorDerivation,
-        MotionEnvelope,
         derive_estimator,
         estimator_bounds,
         estimator_function,
-        resolve_alphas,
         theoretical_alphas,
     )
     from .plant import PlantModel  # noqa: F401

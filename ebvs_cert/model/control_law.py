@@ -27,6 +27,7 @@ import sympy as sp
 
 from ..exceptions import ConfigError
 from ..setup import SWITCHES, Setup, paper_setup
+from .loop import PARAM_NAMES, law_parameters
 
 __all__ = [
     "T",
@@ -218,8 +219,6 @@ def numeric_linearisation(setup: Setup, p1: float | None = None) -> MatrixOfTime
 
 
 # ------------------------------------------------------------------ executable forms of law (8)
-#: Order of the parameter vector of the parametric law.
-PARAM_NAMES = ("p1_fwd", "p2_fwd", "p3_fwd", "p1_bwd", "p2_bwd", "p3_bwd", "beta", "a", "omega", "K")
 _PARAM_SYMBOLS = sp.symbols(" ".join(PARAM_NAMES), real=True)
 
 
@@ -262,25 +261,6 @@ def switching_law_expression(s: LawSymbols = SYM, switch: str = "v_hat") -> sp.E
         s.a: P["a"], s.omega: P["omega"], s.K: P["K"],
     }
     return law_expression(s).subs(blend, simultaneous=True)
-
-
-def law_parameters(setup: Setup) -> dict[str, float]:
-    """Values of :data:`PARAM_NAMES` for ``setup``.
-
-    Parameters
-    ----------
-    setup : Setup
-        Plant, orbit and gain.
-
-    Returns
-    -------
-    dict of str to float
-        ``{name: value}`` in the order of :data:`PARAM_NAMES`.
-    """
-    p = setup.plant
-    return {"p1_fwd": p.p1_fwd, "p2_fwd": p.p2_fwd, "p3_fwd": p.p3_fwd, "p1_bwd": p.p1_bwd,
-            "p2_bwd": p.p2_bwd, "p3_bwd": p.p3_bwd, "beta": p.beta, "a": setup.orbit.a,
-            "omega": setup.orbit.omega, "K": setup.control.K}
 
 
 def _law_args() -> tuple[sp.Symbol, ...]:

@@ -560,31 +560,3 @@ def theoretical_alphas(setup: Setup) -> tuple[float, float]:
     bq = estimator_bounds(setup.pattern_q, setup.kernel_q, setup.camera, env, dt)
     bl = estimator_bounds(setup.pattern_l, setup.kernel_l, setup.camera, env, dt)
     return 1.0 / (bq.constant * dt), 1.0 / (bl.constant * dt)
-
-
-def resolve_alphas(setup: Setup, alpha_q: float | None = None, alpha_l: float | None = None,
-                   fallback: Callable[[], tuple[float, float]] | None = None) -> tuple[float, float]:
-    """The count-to-estimate constants of a loop: given, calibrated in the setup, or derived.
-
-    Parameters
-    ----------
-    setup : Setup
-        Its ``control.alpha_q`` / ``alpha_l`` are used where ``alpha_q`` / ``alpha_l`` are None.
-    alpha_q, alpha_l : float, optional
-        Explicit values, which win.
-    fallback : callable, optional
-        Gives (alpha_q, alpha_l) for what is still missing (e.g. a calibration run);
-        by default :func:`theoretical_alphas` (Theorem 1).
-
-    Returns
-    -------
-    tuple of float
-        (alpha_q, alpha_l).
-    """
-    aq = alpha_q if alpha_q is not None else setup.control.alpha_q
-    al = alpha_l if alpha_l is not None else setup.control.alpha_l
-    if aq is None or al is None:
-        tq, tl = (fallback or (lambda: theoretical_alphas(setup)))()
-        aq = tq if aq is None else aq
-        al = tl if al is None else al
-    return aq, al

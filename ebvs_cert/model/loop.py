@@ -39,7 +39,30 @@ import numpy as np
 from ..exceptions import ConfigError
 from ..setup import Plant, Setup
 
-__all__ = ["mode_constants", "law_and_gradient", "SwitchedLaw", "WindowFlow", "closed_loop_field"]
+__all__ = ["PARAM_NAMES", "law_parameters", "mode_constants", "law_and_gradient", "SwitchedLaw", "WindowFlow",
+           "closed_loop_field"]
+
+#: Order of the parameter vector of the parametric law (8) (the generated C code's ``params``).
+PARAM_NAMES = ("p1_fwd", "p2_fwd", "p3_fwd", "p1_bwd", "p2_bwd", "p3_bwd", "beta", "a", "omega", "K")
+
+
+def law_parameters(setup: Setup) -> dict[str, float]:
+    """Values of :data:`PARAM_NAMES` for ``setup``.
+
+    Parameters
+    ----------
+    setup : Setup
+        Plant, orbit and gain.
+
+    Returns
+    -------
+    dict of str to float
+        ``{name: value}`` in the order of :data:`PARAM_NAMES`.
+    """
+    p = setup.plant
+    return {"p1_fwd": p.p1_fwd, "p2_fwd": p.p2_fwd, "p3_fwd": p.p3_fwd, "p1_bwd": p.p1_bwd,
+            "p2_bwd": p.p2_bwd, "p3_bwd": p.p3_bwd, "beta": p.beta, "a": setup.orbit.a,
+            "omega": setup.orbit.omega, "K": setup.control.K}
 
 
 def mode_constants(plant: Plant, forward: bool) -> tuple[float, float, float]:

@@ -28,7 +28,7 @@ import numpy as np
 from ..codegen import load
 from ..events import EVENT_DTYPE, encode_evt3, setup_kernels
 from ..exceptions import ConfigError
-from ..model.estimator import resolve_alphas
+from ..model.alphas import resolve_alphas
 from ..setup import Setup, paper_setup
 from .actuators import FLAG_SAFE_STOP, FLAG_WATCHDOG
 from .log import open_run_log

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..codegen import load
 from ..exceptions import ConfigError, SimulationError
-from ..model.estimator import resolve_alphas
+from ..model.alphas import resolve_alphas
 from ..setup import Setup, paper_setup
 from .dvs import DvsCamera, DvsParams, load_camera_kernels
 from .study import calibrate_alphas

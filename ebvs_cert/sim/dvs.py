@@ -34,12 +34,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-import sympy as sp
 
 from ..events import EVENT_DTYPE
 from ..exceptions import ConfigError, SimulationError
-from ..setup import Camera, Kernel, Pattern, Setup, U
+from ..setup import Camera, Kernel, Pattern, Setup
 from .dvs_kernel import column_grid, flag_buffer, window_events
+from .profile_code import numeric_profile
 
 __all__ = ["DvsParams", "KernelSensor", "DvsCamera", "load_camera_kernels"]
 
@@ -125,8 +125,7 @@ class KernelSensor:
                  rng: np.random.Generator, store_events: bool = True, capacity: int = 1 << 20) -> None:
         self.pattern, self.kernel, self.camera, self.params = pattern, kernel, camera, params
         self.x0, self.y0, _, _ = kernel.pixel_box(camera)
-        f = pattern.numeric_expr()
-        fn = sp.lambdify(U, f, "numpy")
+        fn = numeric_profile(pattern)
         self._fn = fn
         self._f: Callable[[np.ndarray], np.ndarray] = lambda s: np.asarray(fn(s) + 0 * s, dtype=float)
         self.u_cols = kernel.column_u()

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import ConfigError
-from ..model.estimator import MotionEnvelope
+from ..model.envelope import MotionEnvelope
 from ..setup import Setup, paper_setup
 
 __all__ = ["Motion", "PhaseMotion", "random_oscillation", "protocol_motion", "pattern_travel", "MOTIONS",

@@ -25,9 +25,10 @@ from typing import Any
 
 import numpy as np
 
+from .. import model as model_pkg
+from ..cache import cached_result
 from ..events import count_file, setup_kernels
 from ..exceptions import ConfigError
-from ..model.estimator import estimator_bounds
 from ..setup import Pattern, Setup, paper_setup
 from .dvs import DvsCamera, DvsParams
 from .motion import (
@@ -41,7 +42,6 @@ from .motion import (
     protocol_motion,
     random_oscillation,
 )
-from .result_cache import cached_result
 
 __all__ = ["Motion", "PhaseMotion", "random_oscillation", "protocol_motion", "StudyResult", "estimator_study",
            "calibrate_alphas", "table1_grid", "table1_study", "Table1Trial", "TABLE1_TRIALS",
@@ -331,8 +331,8 @@ def estimator_study(setup: Setup | None = None, v_max: float = 0.45, sigma: floa
     aq, eq = _fit(counts[:, 0], truth[:, 0], median)
     al, el = _fit(counts[:, 1], truth[:, 1], median)
     env = path.envelope(duration)
-    bq = estimator_bounds(setup.pattern_q, setup.kernel_q, setup.camera, env, setup.control.dt)
-    bl = estimator_bounds(setup.pattern_l, setup.kernel_l, setup.camera, env, setup.control.dt)
+    bq = model_pkg.estimator_bounds(setup.pattern_q, setup.kernel_q, setup.camera, env, setup.control.dt)
+    bl = model_pkg.estimator_bounds(setup.pattern_l, setup.kernel_l, setup.camera, env, setup.control.dt)
     return StudyResult(
         v_max=v_max, sigma=_param(setup.pattern_q, "sigma"), k=_param(setup.pattern_l, "k"),
         alpha_q=aq, alpha_l=al, e_q=rms_norm(eq), e_l=rms_norm(el), rel_e_q=rms_norm(eq) / rms_norm(truth[:, 0]),
@@ -383,7 +383,7 @@ def _calibrate(setup: Setup, dvs: DvsParams, duration: float, median: int, seed:
 @functools.lru_cache(maxsize=16)
 def _calibrate_cached(setup: Setup, dvs: DvsParams, duration: float, median: int, seed: int) -> tuple[float, float]:
     """The same open-loop calibration (setup, camera, run) once per process, and on disk across
-    processes (:func:`~.result_cache.cached_result`): every simulation without given constants asks for it."""
+    processes (:func:`~ebvs_cert.cache.cached_result`): every simulation without given constants asks for it."""
     key = {"setup": setup.to_dict(), "dvs": dataclasses.asdict(dvs), "duration": duration, "median": median,
            "seed": seed}
     aq, al = cached_result("calibration", key, lambda: list(_calibrate(setup, dvs, duration, median, seed)))

@@ -7,10 +7,10 @@ import dataclasses
 
 import pytest
 
+from ebvs_cert.cache import cached_result
 from ebvs_cert.setup import paper_setup
 from ebvs_cert.sim import study
 from ebvs_cert.sim.dvs import DvsParams
-from ebvs_cert.sim.result_cache import cached_result
 
 
 @pytest.fixture
@@ -47,3 +47,31 @@ def test_a_corrupt_file_is_recomputed_and_the_cache_can_be_off(cache, monkeypatc
     monkeypatch.setenv("EBVS_CERT_NO_RESULT_CACHE", "1")
     cached_result("t", {"a": 1}, f)
     assert len(n) == 3
+
+
+def test_theorem1_constants_read_back_bit_for_bit(cache, monkeypatch):
+    import ebvs_cert.model as model_pkg
+    from ebvs_cert.model import alphas, estimator
+
+    s = paper_setup()
+    derived = estimator.theoretical_alphas(s)
+    calls = []
+    # alphas reaches the derivation through the lazy package, which may hold it already
+    monkeypatch.setattr(model_pkg, "theoretical_alphas", lambda setup: calls.append(1) or derived)
+    first = alphas.cached_theoretical_alphas(s)
+    again = alphas.cached_theoretical_alphas(s)
+    assert first == again == derived and len(calls) == 1
+    # the window is an input of the constants: another dt is another key
+    alphas.cached_theoretical_alphas(dataclasses.replace(s, control=dataclasses.replace(s.control, dt=0.004)))
+    assert len(calls) == 2
+    assert alphas.resolve_alphas(s) == derived
+
+
+def test_code_hash_covers_the_top_level_modules_and_the_libraries():
+    import inspect
+
+    from ebvs_cert import cache as cache_mod
+
+    src = inspect.getsource(cache_mod.code_hash)
+    assert "root.glob(\"*.py\")" in src and set(cache_mod.LIBRARIES) >= {"numpy", "sympy", "casadi"}
+    assert all(v != "absent" for v in map(cache_mod._version, cache_mod.LIBRARIES))

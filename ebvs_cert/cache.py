@@ -1,9 +1,12 @@
-"""On-disk cache of small computed results (the open-loop calibration of the estimator constants).
+"""The on-disk cache: compiled controllers and small computed results.
 
-A result is stored as JSON under :func:`~ebvs_cert.codegen.cache_dir` (``$EBVS_CERT_CACHE`` or
-``~/.cache/ebvs_cert``), keyed by a SHA-256 of everything it depends on: the inputs given, the
-numpy version and the source of the modules that compute it (a change of code is a new key).
-A file that cannot be read is recomputed; ``EBVS_CERT_NO_RESULT_CACHE=1`` turns the cache off.
+The folder is :func:`cache_dir` (``$EBVS_CERT_CACHE`` or ``~/.cache/ebvs_cert``). Besides the
+builds of :mod:`~ebvs_cert.codegen` it keeps small results as JSON (the open-loop calibration of
+the estimator constants, Theorem 1's constants of a setup, the compiled law of a setup, the
+code lambdify wrote for a profile), keyed by a SHA-256 of everything they depend on: the inputs
+given, the versions of numpy, sympy and CasADi, and the source of the package (a change of code
+is a new key). A file that cannot be read is recomputed; ``EBVS_CERT_NO_RESULT_CACHE=1`` turns
+the result cache off.
 
 Examples
 --------
@@ -21,33 +24,51 @@ import json
 import os
 from collections.abc import Callable
 from functools import lru_cache
+from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+__all__ = ["cache_dir", "cached_result", "code_hash"]
 
-from ..codegen import cache_dir
-
-__all__ = ["cached_result", "code_hash"]
-
-#: The packages whose source a cached result depends on (the simulator and what it calls).
+#: The package's top-level modules and these subpackages make the source a result depends on.
 SOURCES = ("sim", "model", "setup", "events")
+#: The libraries whose version a result depends on (read from their metadata, not imported).
+LIBRARIES = ("numpy", "sympy", "casadi")
+
+
+def cache_dir() -> Path:
+    """Build cache: $EBVS_CERT_CACHE, else ~/.cache/ebvs_cert.
+
+    Returns
+    -------
+    Path
+        The folder (created if missing).
+    """
+    d = Path(os.environ.get("EBVS_CERT_CACHE", Path.home() / ".cache" / "ebvs_cert"))
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
+def _version(name: str) -> str:
+    try:
+        return metadata.version(name)
+    except metadata.PackageNotFoundError:
+        return "absent"
 
 
 @lru_cache(maxsize=1)
 def code_hash() -> str:
-    """SHA-256 of the source of :data:`SOURCES` and the numpy version.
+    """SHA-256 of the package's top-level modules, of :data:`SOURCES` and of the :data:`LIBRARIES`' versions.
 
     Returns
     -------
     str
     """
-    root = Path(__file__).resolve().parents[1]
-    h = hashlib.sha256(np.__version__.encode())
-    for sub in SOURCES:
-        for path in sorted((root / sub).glob("*.py")):
-            h.update(path.name.encode())
-            h.update(path.read_bytes())
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256(" ".join(f"{lib}={_version(lib)}" for lib in LIBRARIES).encode())
+    for path in [*sorted(root.glob("*.py")), *(p for sub in SOURCES for p in sorted((root / sub).glob("*.py")))]:
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
     return h.hexdigest()
 
 
