@@ -6,7 +6,9 @@ the estimator constants, Theorem 1's constants of a setup, the compiled law of a
 code lambdify wrote for a profile), keyed by a SHA-256 of everything they depend on: the inputs
 given, the versions of numpy, sympy and CasADi, and the source of the package (a change of code
 is a new key). A file that cannot be read is recomputed; ``EBVS_CERT_NO_RESULT_CACHE=1`` turns
-the result cache off.
+the result cache off. Like numba's cache beside the package, the folder holds code that is run
+(compiled laws, a profile's numpy code): trust it as much as the installation, and do not share
+it with users who may write into it.
 
 Examples
 --------
@@ -72,7 +74,8 @@ def code_hash() -> str:
     return h.hexdigest()
 
 
-def cached_result(kind: str, key: Any, compute: Callable[[], Any], root: str | os.PathLike | None = None) -> Any:
+def cached_result(kind: str, key: Any, compute: Callable[[], Any], root: str | os.PathLike | None = None,
+                  valid: Callable[[Any], bool] | None = None) -> Any:
     """``compute()``, or its stored result for the same ``kind``, ``key`` and code.
 
     Parameters
@@ -85,19 +88,28 @@ def cached_result(kind: str, key: Any, compute: Callable[[], Any], root: str | o
         Returns a JSON-serialisable result.
     root : path, optional
         The cache's folder (default: ``cache_dir() / "results"``).
+    valid : callable, optional
+        Whether a stored result has the shape ``compute`` gives; one that has not is
+        recomputed and stored again, like a file that cannot be read.
 
     Returns
     -------
     object
-        The result (as JSON reads it back: lists for tuples).
+        The result (as JSON reads it back: lists for tuples). Where the cache's folder cannot
+        be made or written, the result is computed and returned all the same.
     """
     if os.environ.get("EBVS_CERT_NO_RESULT_CACHE") == "1":
         return compute()
     text = json.dumps({"kind": kind, "key": key, "code": code_hash()}, sort_keys=True, default=repr)
-    base = Path(root) if root is not None else cache_dir() / "results"
+    try:
+        base = Path(root) if root is not None else cache_dir() / "results"
+    except OSError:  # no cache folder to be had (a read-only home, a file in the way): no cache
+        return compute()
     path = base / kind / f"{hashlib.sha256(text.encode()).hexdigest()}.json"
     try:
-        return json.loads(path.read_text())["result"]
+        stored = json.loads(path.read_text())["result"]
+        if valid is None or valid(stored):
+            return stored
     except (OSError, ValueError, KeyError, TypeError):
         pass
     result = compute()

@@ -29,6 +29,7 @@ import shutil
 import subprocess
 import tempfile
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -50,6 +51,7 @@ __all__ = [
     "CompiledLaw",
     "load",
     "cache_dir",
+    "compiler_id",
 ]
 
 #: Compiler flags of the shared library (no ``main``).
@@ -219,12 +221,34 @@ def find_compiler() -> str:
     )
 
 
+@lru_cache(maxsize=8)
+def compiler_id(compiler: str) -> str:
+    """The compiler's own account of itself: the first line of ``compiler --version``.
+
+    Parameters
+    ----------
+    compiler : str
+        Path of the compiler.
+
+    Returns
+    -------
+    str
+        That line, or an empty string where the compiler gives none.
+    """
+    try:
+        proc = subprocess.run([compiler, "--version"], capture_output=True, text=True, timeout=60)
+    except (OSError, subprocess.TimeoutExpired):
+        return ""
+    return (proc.stdout.splitlines() or [""])[0]
+
+
 def _build_key(source: bytes, compiler: str, flags: tuple[str, ...]) -> str:
     import casadi as ca
 
     h = hashlib.sha256()
     version = str(getattr(ca, "__version__", "unknown"))  # casadi's stubs do not declare it
-    for part in (source, version.encode(), compiler.encode(), " ".join(flags).encode()):
+    for part in (source, version.encode(), compiler.encode(), compiler_id(compiler).encode(),
+                 " ".join(flags).encode()):
         h.update(part)
         h.update(b"\0")
     return h.hexdigest()[:24]
@@ -401,10 +425,14 @@ def load(setup: Setup | None = None, out_dir: str | Path | None = None, parametr
     """
     setup = setup or paper_setup()
     if out_dir is None:
+        cc = find_compiler()
         key = {"law": law_parameters(setup), "switch": setup.control.switch, "parametric": parametric,
-               "compiler": find_compiler(), "flags": SHARED_FLAGS}
-        so = Path(cached_result("compiled_law", key, lambda: str(_build_law(setup, None, parametric))))
-        if not so.exists():  # the build was removed from the cache since: build it again (same path)
+               "compiler": cc, "compiler_id": compiler_id(cc), "flags": SHARED_FLAGS}
+        # the build's file name (content-keyed), found in the cache folder of now
+        name = cached_result("compiled_law", key, lambda: _build_law(setup, None, parametric).name,
+                             valid=lambda r: isinstance(r, str) and Path(r).name == r and r.endswith(".so"))
+        so = cache_dir() / name
+        if not so.exists():  # the build was removed from the cache since: build it again (same name)
             so = _build_law(setup, None, parametric)
     else:
         so = _build_law(setup, out_dir, parametric)

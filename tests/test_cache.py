@@ -75,3 +75,34 @@ def test_code_hash_covers_the_top_level_modules_and_the_libraries():
     src = inspect.getsource(cache_mod.code_hash)
     assert "root.glob(\"*.py\")" in src and set(cache_mod.LIBRARIES) >= {"numpy", "sympy", "casadi"}
     assert all(v != "absent" for v in map(cache_mod._version, cache_mod.LIBRARIES))
+
+
+def test_no_cache_folder_to_be_had_still_computes(tmp_path, monkeypatch):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    monkeypatch.setenv("EBVS_CERT_CACHE", str(blocker / "cache"))  # a file stands in the way
+    monkeypatch.delenv("EBVS_CERT_NO_RESULT_CACHE", raising=False)
+    assert cached_result("t", {"a": 1}, lambda: [3.0]) == [3.0]
+    from ebvs_cert.model.alphas import resolve_alphas
+    from ebvs_cert.sim.dvs import DvsCamera
+
+    s = paper_setup()
+    assert all(v != 0 for v in resolve_alphas(s))
+    DvsCamera(s, DvsParams())  # the camera's f(u) is lambdified afresh
+
+
+def test_a_stored_result_of_the_wrong_shape_is_recomputed(cache):
+    n = []
+
+    def f():
+        n.append(1)
+        return [1.0, 2.0]
+
+    def is_pair(r):
+        return isinstance(r, list) and len(r) == 2
+
+    cached_result("shape", {"a": 1}, f, valid=is_pair)
+    for p in (cache / "results" / "shape").glob("*.json"):
+        p.write_text('{"result": {"src": "x"}}')
+    assert cached_result("shape", {"a": 1}, f, valid=is_pair) == [1.0, 2.0] and len(n) == 2
+    assert cached_result("shape", {"a": 1}, f, valid=is_pair) == [1.0, 2.0] and len(n) == 2  # stored again

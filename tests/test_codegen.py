@@ -176,6 +176,21 @@ def test_load_remembers_the_build_of_a_law(paper, inputs, tmp_path, monkeypatch)
     assert load(paper).path == first.path and first.path.exists() and len(calls) == 2
 
 
+def test_a_moved_cache_folder_keeps_its_laws(paper, tmp_path, monkeypatch):
+    """The cache remembers a build by its file name, found in the cache folder of now."""
+    monkeypatch.setenv("EBVS_CERT_CACHE", str(tmp_path / "before"))
+    monkeypatch.delenv("EBVS_CERT_NO_RESULT_CACHE", raising=False)
+    first = load(paper)
+    shutil.copytree(tmp_path / "before", tmp_path / "after")
+    shutil.rmtree(tmp_path / "before")
+    monkeypatch.setenv("EBVS_CERT_CACHE", str(tmp_path / "after"))
+    calls = []
+    real = codegen._build_law
+    monkeypatch.setattr(codegen, "_build_law", lambda *a: calls.append(a) or real(*a))
+    moved = load(paper)
+    assert moved.path == tmp_path / "after" / first.path.name and not calls
+
+
 def test_a_law_loaded_before_loads_neither_sympy_nor_casadi(two_fresh_processes):
     code = ("import sys\n"
             "from ebvs_cert.codegen import load\n"

@@ -20,6 +20,7 @@ LAYERS = {
     "exceptions": 0,
     "lazy": 0,
     "executor": 0,
+    "cache": 0,
     "setup": 1,
     "model": 2,
     "certify": 3,

@@ -41,8 +41,13 @@ def cached_theoretical_alphas(setup: Setup) -> tuple[float, float]:
     """
     d = setup.to_dict()
     key = {**{k: d[k] for k in _ALPHA_INPUTS}, "dt": setup.control.dt}
-    aq, al = cached_result("theorem1_alphas", key, lambda: list(model_pkg.theoretical_alphas(setup)))
+    aq, al = cached_result("theorem1_alphas", key, lambda: list(model_pkg.theoretical_alphas(setup)),
+                           valid=_two_numbers)
     return float(aq), float(al)
+
+
+def _two_numbers(stored: object) -> bool:
+    return isinstance(stored, list) and len(stored) == 2 and all(isinstance(v, float) for v in stored)
 
 
 def resolve_alphas(setup: Setup, alpha_q: float | None = None, alpha_l: float | None = None,

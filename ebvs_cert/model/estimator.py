@@ -37,6 +37,7 @@ import sympy as sp
 
 from ..exceptions import ProfileError
 from ..setup import Camera, Kernel, Pattern, Setup, U
+from .alphas import resolve_alphas  # noqa: F401  (its home before model.alphas)
 from .profile import (
     MotionEnvelope,
     check_profile_smooth,

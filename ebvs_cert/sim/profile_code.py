@@ -23,6 +23,7 @@ from __future__ import annotations
 import ast
 import inspect
 from collections.abc import Callable
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -54,7 +55,7 @@ def numeric_profile(pattern: Pattern) -> Callable[[np.ndarray], np.ndarray]:
     """
     if isinstance(pattern.expr, str):
         code = cached_result("profile_code", {"expr": pattern.expr, "params": pattern.params},
-                             lambda: portable_code(pattern))
+                             lambda: portable_code(pattern), valid=_code_or_none)
         if code is not None:
             namespace: dict[str, Any] = dict(vars(np))
             exec(compile(code["source"], "<lambdify code of the profile>", "exec"), namespace)
@@ -62,6 +63,12 @@ def numeric_profile(pattern: Pattern) -> Callable[[np.ndarray], np.ndarray]:
     return _lambdified(pattern)
 
 
+def _code_or_none(stored: object) -> bool:
+    return stored is None or (isinstance(stored, dict) and isinstance(stored.get("source"), str)
+                              and isinstance(stored.get("name"), str))
+
+
+@lru_cache(maxsize=64)
 def _lambdified(pattern: Pattern) -> Callable[[np.ndarray], np.ndarray]:
     import sympy as sp  # the symbolic stack loads only when the code is written
 
@@ -81,6 +88,11 @@ def portable_code(pattern: Pattern) -> dict[str, str] | None:
     dict or None
         ``{"source": ..., "name": ...}``, or None where a name of the code would resolve to
         another object in numpy's namespace than in lambdify's (or the source is not at hand).
+
+    Raises
+    ------
+    ProfileError
+        If a parameter has no value, or sympy cannot read the text.
     """
     fn = _lambdified(pattern)
     try:
