@@ -228,3 +228,18 @@ def test_warm_up_leaves_nothing_to_load_on_the_first_chunk(paper, recording, fus
         windows = list(counter.feed(ev)) + list(counter.feed(late))
     law(0.1, 0.0, 0.1)
     assert windows and windows[-1][0] >= 500 and _loaded_signatures() == before
+
+
+def test_the_law_clock_is_the_window_grid(paper, recording, recorder, chunks):
+    """The runtime asks law (8) at the end of window k, t = (k + 1) dt from the stream's first event,
+    whatever that event's time stamp: grid phase 0, the phase certify proves and marks."""
+    seen = []
+    real = load(paper)
+    events = recording.events[:300000].copy()
+    events["t"] += 1234  # the first event off any grid of t = 0
+    act = recorder()
+    run(chunks(events), act, paper, RuntimeConfig(), law=lambda t, a, b: seen.append(t) or real(t, a, b))
+    W = round(paper.control.dt * 1e6)
+    calls = seen[1:]  # the first is the warm-up's, before the stream
+    assert seen[0] == 0.0 and len(calls) > 10
+    assert calls == [(k + 1) * W * 1e-6 for k in range(len(calls))]

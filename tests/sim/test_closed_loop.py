@@ -210,3 +210,12 @@ def test_result_to_dict(short_run):
     assert d["final_state"] == {"t": float(short_run.t[-1]), "x": float(short_run.x[-1]),
                                 "v": float(short_run.v[-1])}
     np.testing.assert_equal({k: d[k] for k in short_run.metrics}, short_run.metrics)  # NaN == NaN
+
+
+def test_the_law_clock_is_the_window_grid(paper):
+    """The simulator asks law (8) at t_k = k dt: grid phase 0, the phase certify proves and marks."""
+    seen = []
+    real = load(paper)
+    simulate(paper, SimConfig(duration=0.5, ideal=True), law=lambda t, a, b: seen.append(t) or real(t, a, b))
+    dt = paper.control.dt
+    assert seen == [k * dt for k in range(len(seen))] and len(seen) == round(0.5 / dt)
