@@ -3,7 +3,9 @@
 Each command runs ROUNDS times in a fresh process; the table gives the best and median wall
 time, and for the simulator the real-time factor from the wall time of the whole command
 beside the in-process figure the command reports itself. Baseline: ``python -c pass``
-(the interpreter's own start-up) and ``ebvs-cert --version`` (start-up of our CLI).
+(the interpreter's own start-up) and ``ebvs-cert --version`` (start-up of our CLI). The
+first run after an install is timed once per command on empty caches (numba's, through
+NUMBA_CACHE_DIR, and ours, through EBVS_CERT_CACHE): the compilation a new machine pays once.
 
 Run: python benchmarks/bench_cli.py [--rounds N]
 """
@@ -11,10 +13,12 @@ Run: python benchmarks/bench_cli.py [--rounds N]
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -32,11 +36,11 @@ def _cli() -> list[str]:
     return [found] if found else [sys.executable, "-m", "ebvs_cert.cli"]
 
 
-def _time(cmd: list[str], rounds: int) -> tuple[list[float], str]:
+def _time(cmd: list[str], rounds: int, env: dict[str, str] | None = None) -> tuple[list[float], str]:
     walls, out = [], ""
     for _ in range(rounds):
         t0 = time.perf_counter()
-        p = subprocess.run(cmd, capture_output=True, text=True)
+        p = subprocess.run(cmd, capture_output=True, text=True, env=env)
         walls.append(time.perf_counter() - t0)
         if p.returncode not in (0, 1):
             raise SystemExit(f"{' '.join(cmd)} failed ({p.returncode}): {p.stderr.strip()[-300:]}")
@@ -70,11 +74,19 @@ def main(rounds: int = ROUNDS) -> None:
     rows.append((f"ebvs-cert simulate --duration {SIM_SECONDS:.0f} --json", sim,
                  f"real time x{SIM_SECONDS / min(sim):.1f} end to end, x{rt:.1f} in-process" if rt else
                  f"real time x{SIM_SECONDS / min(sim):.1f} end to end"))
-    print(f"end-to-end commands, {rounds} fresh processes each (2-core machine)")
-    print(f"{'command':<44} {'best s':>7} {'median s':>9} {'x start-up':>11}  note")
+    for name, cmd in (("certify --json", ["certify", "--json"]),
+                      (f"simulate --duration {SIM_SECONDS:.0f} --json", ["simulate", "--duration", str(SIM_SECONDS),
+                                                                         "--json"])):
+        with tempfile.TemporaryDirectory() as empty:
+            env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(empty, "numba"),
+                   "EBVS_CERT_CACHE": os.path.join(empty, "ours")}
+            first, _ = _time([*cli, *cmd], 1, env)
+        rows.append((f"ebvs-cert {name}, first run", first, "empty caches: what an install pays once"))
+    print(f"end-to-end commands, {rounds} fresh processes each, first runs once (2-core machine)")
+    print(f"{'command':<52} {'best s':>7} {'median s':>9} {'x start-up':>11}  note")
     b = min(ver)
     for name, walls, note in rows:
-        print(f"{name:<44} {min(walls):>7.2f} {statistics.median(walls):>9.2f} {min(walls) / b:>10.1f}x  {note}")
+        print(f"{name:<52} {min(walls):>7.2f} {statistics.median(walls):>9.2f} {min(walls) / b:>10.1f}x  {note}")
 
 
 if __name__ == "__main__":
