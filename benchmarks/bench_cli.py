@@ -68,6 +68,11 @@ def main(rounds: int = ROUNDS) -> None:
     d = json.loads(out)
     inproc = sum(d.get("seconds", {}).values())
     rows.append(("ebvs-cert certify --model paper --json", cert, f"in-process steps {inproc:.2f} s"))
+    us, out = _time([*cli, "certify", "--phases", "us", "--json"], 1)
+    d = json.loads(out)
+    rows.append(("ebvs-cert certify --phases us --json", us,
+                 f"{len(d['cases'])} phases, certified {d['certified']}, rate {d['certified_rate']:.5g} of "
+                 f"exact {d['floquet_rate']:.5g}/s; once"))
     sim, out = _time([*cli, "simulate", "--duration", str(SIM_SECONDS), "--json"], rounds)
     d = json.loads(out)
     rt = d.get("realtime_factor") or d.get("metrics", {}).get("realtime_factor")

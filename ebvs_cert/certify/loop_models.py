@@ -39,11 +39,21 @@ import numpy as np
 
 from .. import model as estimator_pkg  # Theorem 1 (sympy) loads on first use: error_bound="theorem1"
 from ..exceptions import CertificationError, ConfigError
+from ..executor import ExecutorSpec
 from ..setup import Plant, Setup
 from .between import between_instants
 from .discrete import DiscreteCertificate, max_discrete_rate
 from .hybrid import PlantLoop
 from .peak_sums import peak_sums
+from .phase_scan import (
+    PHASE_QUANTUM,
+    RUNNING_PHASE,
+    PhaseResult,
+    certify_phase,
+    phase_grid,
+    phase_result,
+    scan_phases,
+)
 from .sampled import SampledLoop, SampledOrbit
 
 __all__ = ["LoopCertificate", "certify_plant_loop", "certify_sampled_loop", "discrete_peak_gain",
@@ -63,9 +73,6 @@ ENVELOPE_MARGIN = 1.25
 ERROR_BOUNDS = ("setup", "theorem1")
 #: Evaluations of the golden-section refinement of the worst phase.
 REFINE_STEPS = 8
-#: The grid phase of the simulator and the runtime: both evaluate the law's reference at
-#: t_k = k dt from their first window (the runtime's clock starts at the first event).
-RUNNING_PHASE = 0.0
 #: At most this many past periods are summed exactly.
 MAX_PERIODS = 2000
 
@@ -294,14 +301,6 @@ def _iss_theorem1(setup: Setup, orb: SampledOrbit, cert: DiscreteCertificate) ->
                     "bang-bang errors and residuals, upper: plus the bound on the rest"}
 
 
-def _sampled_case(loop: SampledLoop, phase: float, iss: bool, z0: np.ndarray | None = None
-                  ) -> tuple[SampledOrbit, DiscreteCertificate, dict[str, Any] | None]:
-    orb = loop.analyse(phase, z0=z0)
-    dt = loop.setup.control.dt
-    cert = max_discrete_rate(list(orb.A), dt, orb.rate)
-    return orb, cert, (_iss(loop.setup, orb.A, orb.B, cert) if iss else None)
-
-
 def _golden_min(f: Any, lo: float, hi: float, steps: int) -> float:
     """Golden-section search for a minimum of f on [lo, hi] in ``steps`` evaluations."""
     g = (math.sqrt(5.0) - 1.0) / 2.0
@@ -320,17 +319,19 @@ def _golden_min(f: Any, lo: float, hi: float, steps: int) -> float:
     return c if fc <= fd else d
 
 
-def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int | None = None, refine: bool = True,
-                         iss: bool = True, progress: Any = None, error_bound: str = "setup",
-                         law_plant: Plant | None = None) -> LoopCertificate:
+def certify_sampled_loop(setup: Setup, phases: int | str = DEFAULT_PHASES, median: int | None = None,
+                         refine: bool = True, iss: bool = True, progress: Any = None, error_bound: str = "setup",
+                         law_plant: Plant | None = None, executor: ExecutorSpec = None) -> LoopCertificate:
     """Exact rate and certificate of the sampled loop, over the phase of the window grid.
 
     Parameters
     ----------
     setup : Setup
         The loop (window ``control.dt``, ``control.switch``, plant, orbit, gain).
-    phases : int
-        Equally spaced phases of the grid in [0, dt) to compute.
+    phases : int or "us"
+        Equally spaced phases of the grid in [0, dt) to compute, or ``"us"``: every whole
+        microsecond of [0, dt), the phases a runtime on the camera's microsecond time base can
+        run (:func:`~ebvs_cert.certify.phase_scan.phase_grid`).
     median : int, optional
         Windows in the median; ``setup.control.median`` by default.
     refine : bool
@@ -347,6 +348,9 @@ def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int
         The constants law (8) is built with when they differ from the plant's (a plant-parameter
         error: ``setup.plant`` is the true plant, whose motion also sets Theorem 1's envelope);
         None (default): the law uses ``setup.plant``.
+    executor : str, Executor or Runner, optional
+        Where blocks of phases run (:func:`~ebvs_cert.executor.map_tasks`, e.g. ``"processes"``);
+        None: this process, one continuation over the grid.
 
     Returns
     -------
@@ -355,7 +359,8 @@ def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int
     Raises
     ------
     ConfigError
-        If ``error_bound`` is unknown.
+        If ``error_bound`` or ``phases`` is not one of the choices, or ``phases="us"`` with a
+        window that is not a whole number of microseconds.
     """
     if error_bound not in ERROR_BOUNDS:
         raise ConfigError(f"error_bound must be one of {ERROR_BOUNDS}, got {error_bound!r}")
@@ -368,19 +373,16 @@ def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int
                                "nothing: the sampled loop is not periodic at this window", (), None, (),
                                {"total": time.perf_counter() - t0})
     dt = setup.control.dt
-    grid = [dt * i / phases for i in range(phases)]
-    results: dict[float, tuple[SampledOrbit, DiscreteCertificate, Any]] = {}
-    z0 = None
+    grid = phase_grid(dt, phases)
+    results, failure = scan_phases(loop, grid, executor, progress)
     try:
-        for ph in grid:  # continuation: each phase starts from the previous phase's orbit
-            results[ph] = _sampled_case(loop, ph, False, z0)
-            z0 = results[ph][0].z[0].copy()  # the next phase's first instant is less than dt later
-            if progress:
-                progress(f"phase {ph * 1e3:.3f} ms: rate {results[ph][0].rate:.5f}/s")
-        if refine and phases > 1:
-            worst = min(grid, key=lambda p: results[p][0].rate)
-            lo, hi = worst - dt / phases, worst + dt / phases
-            zw = results[worst][0].z
+        if failure is not None:
+            raise CertificationError(failure)
+        if refine and len(grid) > 1:
+            step = PHASE_QUANTUM if phases == "us" else dt / len(grid)
+            worst = min(results, key=lambda p: results[p].rate)
+            lo, hi = worst - step, worst + step
+            zw = results[worst].orbit.z  # type: ignore[union-attr]  # a block's worst keeps its orbit
             seen: dict[float, SampledOrbit] = {}
 
             def rate_at(p: float) -> float:
@@ -392,19 +394,20 @@ def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int
 
             ph = _golden_min(rate_at, lo, hi, REFINE_STEPS) % dt
             if ph not in results:
-                orb = seen[ph] if ph in seen else loop.analyse(ph)
-                results[ph] = (orb, max_discrete_rate(list(orb.A), dt, orb.rate), None)
+                results[ph] = (certify_phase(loop, ph) if ph not in seen else
+                               phase_result(loop, seen[ph], max_discrete_rate(list(seen[ph].A), dt, seen[ph].rate)))
     except CertificationError as exc:  # a phase without a periodic orbit the model covers
         done = ", ".join(f"{p * 1e3:.3f}" for p in sorted(results)) or "none"
         return LoopCertificate("sampled", math.nan, False, None, None, f"not certified: {exc}",
                                f"nothing: a phase of the window grid has no orbit the model covers (phases done [ms]: "
                                f"{done})", (), None, (), {"total": time.perf_counter() - t0})
-    worst_phase = min(results, key=lambda p: results[p][0].rate)
+    worst_phase = min(results, key=lambda p: results[p].rate)
     sec = {"phases": time.perf_counter() - t0}
     iss_out = None
     if iss:
         t1 = time.perf_counter()
-        orb, cert, _ = results[worst_phase]
+        orb, cert = results[worst_phase].orbit, results[worst_phase].cert
+        assert orb is not None and cert is not None  # the worst phase keeps its orbit
         if error_bound == "theorem1":
             iss_out = _iss_theorem1(setup, orb, cert)
         else:
@@ -414,24 +417,30 @@ def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int
             iss_out["note"] += "; at the phase of the worst rate"
         sec["iss"] = time.perf_counter() - t1
     between = _between(loop, results, worst_phase, iss_out)
-    cases, notes = [], []
-    for ph in sorted(results):
-        orb, cert, _ = results[ph]
-        cases.append({**orb.to_dict(), "certified": cert.certified, "certified_rate": cert.alpha if cert.certified
-                      else None, "kappa": cert.kappa if cert.certified else None, "status": cert.status})
-        notes += list(orb.notes)
+    cases = [results[ph].case for ph in sorted(results)]
+    notes = [n for c in cases for n in c["notes"]]
     exact = min(c["rate"] for c in cases)
     all_ok = all(c["certified"] for c in cases)
     cert_rate = min(c["certified_rate"] for c in cases) if all_ok else None
     kappa = max(c["kappa"] for c in cases) if all_ok else None
-    covers = (f"the {len(cases)} phases of the window grid computed in [0, {dt * 1e3:g} ms) "
-              f"({phases} equally spaced{', plus the refined worst' if len(cases) > phases else ''}); "
-              "among them phase 0, the one the simulator and the runtime run; between grid phases the rate is "
-              "not proved (a runtime whose reference clock is not its window grid's runs such a phase)")
+    extra = ", plus the refined worst" if len(cases) > len(grid) else ""
+    if phases == "us":
+        covers = (f"every whole-microsecond phase of the window grid in [0, {dt * 1e3:g} ms) ({len(grid)}{extra}): "
+                  "every phase a runtime can run whose windows and reference are on the camera's microsecond time "
+                  "base; among them phase 0, the one the simulator and the runtime run; between them the rate is "
+                  "not proved (a runtime whose reference clock is finer than, or not tied to, the events' time "
+                  "stamps runs such a phase)")
+    else:
+        covers = (f"the {len(cases)} phases of the window grid computed in [0, {dt * 1e3:g} ms) "
+                  f"({len(grid)} equally spaced{extra}); "
+                  "among them phase 0, the one the simulator and the runtime run; between grid phases the rate is "
+                  "not proved (a runtime whose reference clock is not its window grid's runs such a phase)")
     if notes:
         covers += "; the linearisation is not valid where the notes say (ties, stiction, high-gain switch)"
     if all_ok:
-        status = (f"certified: rate {cert_rate:.6g}/s proved at each phase computed "
+        where = (f"every whole-microsecond phase ({len(grid)}{extra})" if phases == "us" else
+                 "each phase computed")
+        status = (f"certified: rate {cert_rate:.6g}/s proved at {where} "
                   f"({cert_rate / exact:.4f} of the worst exact rate {exact:.6g}/s, at phase "
                   f"{worst_phase * 1e3:.3f} ms)")
     else:
@@ -449,7 +458,7 @@ def certify_sampled_loop(setup: Setup, phases: int = DEFAULT_PHASES, median: int
                            _running_phase(loop, results), between)
 
 
-def _between(loop: SampledLoop, results: dict[float, Any], worst_phase: float,
+def _between(loop: SampledLoop, results: dict[float, PhaseResult], worst_phase: float,
              iss_out: dict[str, Any] | None) -> dict[str, Any] | None:
     """The motion inside the windows: the transient constant for every t (the worst over the
     certified phases) and, at the phase of the radii, the worst-case |x| at every instant."""
@@ -462,18 +471,15 @@ def _between(loop: SampledLoop, results: dict[float, Any], worst_phase: float,
             d = np.array([eb["eps_q"] + 2 * eb["per_count_q"] * eb["counts_q"],
                           eb["eps_l"] + 2 * eb["per_count_l"] * eb["counts_l"]])
         radii = {"x_peak": iss_out["position_upper"], "v_peak": iss_out["velocity_upper"], "d": d}
-    kappas: list[float] = []
-    gains: list[float] = []
+    if not all(r.case["certified"] for r in results.values()):
+        return None
+    kappas = [r.between_kappa for r in results.values()]
+    gains = [r.between_gain for r in results.values()]
     at_radii = None
-    for ph in sorted(results):
-        orb, cert, _ = results[ph]
-        if not cert.certified:
-            return None
-        b = between_instants(loop, orb, cert.kappa, cert.alpha, **(radii if ph == worst_phase else {}))
-        kappas.append(math.inf if b.kappa is None else b.kappa)
-        gains.append(b.gain)
-        if ph == worst_phase:
-            at_radii = b
+    if radii:
+        w = results[worst_phase]
+        assert w.orbit is not None and w.cert is not None  # the worst phase keeps its orbit
+        at_radii = between_instants(loop, w.orbit, w.cert.kappa, w.cert.alpha, **radii)
     out: dict[str, Any] = {"kappa": max(kappas), "gain": max(gains), "position_upper": None,
                            "note": "||(x, v)(t) - orbit|| <= kappa e^{-alpha (t - t0)} ||z(t0) - z*|| for a window instant t0 "
                                    "and every t >= t0, inside the windows too (alpha: the certified rate; gain: the "
@@ -487,9 +493,10 @@ def _between(loop: SampledLoop, results: dict[float, Any], worst_phase: float,
     return out
 
 
-def _running_phase(loop: SampledLoop, results: dict[float, Any]) -> dict[str, Any]:
+def _running_phase(loop: SampledLoop, results: dict[float, PhaseResult]) -> dict[str, Any]:
     """The phase the simulator and the runtime run, with its rate and what decides it."""
-    orb, cert, _ = results[RUNNING_PHASE]
+    orb, cert = results[RUNNING_PHASE].orbit, results[RUNNING_PHASE].cert
+    assert orb is not None and cert is not None  # phase 0 keeps its orbit
     setup = loop.setup
     quarter = setup.orbit.period / 4.0 / setup.control.dt
     on_zero = setup.control.switch == "reference" and abs(quarter - round(quarter)) < 1e-9

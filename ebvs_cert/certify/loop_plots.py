@@ -25,6 +25,9 @@ from .loop_models import LoopCertificate
 
 __all__ = ["plot_phase_rates"]
 
+#: Above this many phases the markers are drawn small.
+DENSE_PHASES = 100
+
 
 def plot_phase_rates(cert: LoopCertificate | dict[str, Any], path: str | Path | None = None) -> Any:
     """Draw a sampled certificate's exact and certified rate against the grid's phase.
@@ -58,12 +61,13 @@ def plot_phase_rates(cert: LoopCertificate | dict[str, Any], path: str | Path | 
     certified = [c["certified_rate"] for c in cases]
     fig = Figure(figsize=(8.0, 4.2), layout="constrained")
     ax = fig.subplots()
+    dense = len(cases) > DENSE_PHASES  # thousands of phases (--phases us): small markers
     ax.plot(ph, exact, "-", color="0.75", lw=1, zorder=1)
-    ax.plot(ph, exact, "o", color="tab:blue", ms=6, label="exact rate (lifted monodromy)", zorder=3)
+    ax.plot(ph, exact, "o", color="tab:blue", ms=2 if dense else 6, label="exact rate (lifted monodromy)", zorder=3)
     ok = [(p, r) for p, r in zip(ph, certified) if r is not None]
     if ok:
-        ax.plot([p for p, _ in ok], [r for _, r in ok], "x", color="tab:green", ms=7, mew=1.8,
-                label="certified rate (verified Lyapunov sequence)", zorder=4)
+        ax.plot([p for p, _ in ok], [r for _, r in ok], "x", color="tab:green", ms=2 if dense else 7,
+                mew=0.6 if dense else 1.8, label="certified rate (verified Lyapunov sequence)", zorder=4)
     refused = [p for p, r in zip(ph, certified) if r is None]
     if refused:
         ax.plot(refused, [min(exact)] * len(refused), "v", color="tab:red", ms=7, label="not certified")

@@ -232,8 +232,8 @@ class SetupCertificate:
 
 
 def certify_setup(setup: Setup, degree: int | None = None, iss: bool = True,
-                  iss_degree: int = 2, model: str = "sampled", phases: int = DEFAULT_PHASES
-                  ) -> SetupCertificate | LoopCertificate:
+                  iss_degree: int = 2, model: str = "sampled", phases: int | str = DEFAULT_PHASES,
+                  executor: Any = None) -> SetupCertificate | LoopCertificate:
     """Floquet, the largest certified rate, kappa at the paper's rate and the ISS radii.
 
     Parameters
@@ -245,8 +245,11 @@ def certify_setup(setup: Setup, degree: int | None = None, iss: bool = True,
         periodic P(t) by SDP), ``plant`` (the continuous loop on the switched plant, saltation
         jumps at the reversals) or ``sampled`` (the loop as it runs: window averages, the
         median of ``setup.control.median`` windows, the held command, over the grid's phase).
-    phases : int
-        Phases of the window grid computed for ``sampled``.
+    phases : int or "us"
+        Phases of the window grid computed for ``sampled``: equally spaced, or ``"us"``, every
+        whole microsecond of the window.
+    executor : str, Executor or Runner, optional
+        Where blocks of ``sampled``'s phases run (e.g. ``"processes"``); None: this process.
     degree : int, optional
         Degree of the periodic P(theta); :data:`~ebvs_cert.certify.lyapunov.DEFAULT_DEGREE`
         by default.
@@ -281,7 +284,7 @@ def certify_setup(setup: Setup, degree: int | None = None, iss: bool = True,
     if model == "plant":
         return certify_plant_loop(setup, iss=iss)
     if model == "sampled":
-        return certify_sampled_loop(setup, phases=phases, iss=iss)
+        return certify_sampled_loop(setup, phases=phases, iss=iss, executor=executor)
     degree = DEFAULT_DEGREE if degree is None else degree
     sec: dict[str, float] = {}
     t0 = time.perf_counter()

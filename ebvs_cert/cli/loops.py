@@ -12,6 +12,7 @@ from typing import Any
 from ..certify.loop_models import LoopCertificate, certify_plant_loop, certify_sampled_loop
 from ..certify.loop_plots import plot_phase_rates
 from ..exceptions import ConfigError
+from ..executor import parse_executor_spec
 from ..setup import Setup
 from .common import check_figure_path, not_certified, print_json, progress
 from .setup_args import load_cli_setup
@@ -19,7 +20,8 @@ from .setup_args import load_cli_setup
 __all__ = ["cmd_certify_loop", "certify_loop", "loop_report", "print_loop_table"]
 
 
-def certify_loop(setup: Setup, model: str, iss: bool, phases: int, error_bound: str = "setup") -> LoopCertificate:
+def certify_loop(setup: Setup, model: str, iss: bool, phases: int | str, error_bound: str = "setup",
+                 executor: str | None = None) -> LoopCertificate:
     """The certificate of one loop model (as :func:`~ebvs_cert.certify.orbit.certify_setup`).
 
     Parameters
@@ -30,10 +32,12 @@ def certify_loop(setup: Setup, model: str, iss: bool, phases: int, error_bound: 
         ``plant`` or ``sampled``.
     iss : bool
         Also the worst-case radii.
-    phases : int
+    phases : int or "us"
         Phases of the window grid (``sampled``).
     error_bound : str
         ``setup`` or ``theorem1`` (``sampled``'s radii).
+    executor : str, optional
+        Where blocks of phases run (``sampled``); None: serial, ``processes`` for ``phases="us"``.
 
     Returns
     -------
@@ -41,7 +45,9 @@ def certify_loop(setup: Setup, model: str, iss: bool, phases: int, error_bound: 
     """
     if model == "plant":
         return certify_plant_loop(setup, iss=iss)
-    return certify_sampled_loop(setup, phases=phases, iss=iss, error_bound=error_bound)
+    if executor is None:
+        executor = "processes" if phases == "us" else "serial"
+    return certify_sampled_loop(setup, phases=phases, iss=iss, error_bound=error_bound, executor=executor)
 
 
 def loop_report(setup: Setup, cert: LoopCertificate) -> dict[str, Any]:
@@ -79,6 +85,8 @@ def cmd_certify_loop(args: argparse.Namespace) -> int:
         0 certified, 1 not certified.
     """
     setup = load_cli_setup(args)
+    if getattr(args, "executor", None):
+        parse_executor_spec(args.executor)  # a bad spec is refused before any work
     if args.model == "plant" and getattr(args, "error_bound", "setup") != "setup":
         raise ConfigError("--error-bound theorem1 is the sampled model's (per-window bounds); --model plant "
                           "takes the error bound of [iss]")
@@ -87,7 +95,8 @@ def cmd_certify_loop(args: argparse.Namespace) -> int:
     steps = f"certify --model {args.model}: orbit, lifted monodromy, certificate" + (
         "" if args.no_iss else ", worst-case radii")
     with progress(steps, enabled=not args.json):
-        cert = certify_loop(setup, args.model, not args.no_iss, args.phases, getattr(args, "error_bound", "setup"))
+        cert = certify_loop(setup, args.model, not args.no_iss, args.phases, getattr(args, "error_bound", "setup"),
+                            getattr(args, "executor", None))
     out = loop_report(setup, cert)
     if plot is not None:
         plot_phase_rates(out, plot)
@@ -118,9 +127,13 @@ def print_loop_table(out: dict[str, Any]) -> None:
           + (f"  ({out['certified_fraction_of_floquet']:.4f} of the exact)" if rate else ""))
     print(f"kappa                    {_g(out['kappa'])}")
     if len(out["cases"]) > 1:
-        print("rate against the window grid's phase:")
+        cases = out["cases"]
         run = (out.get("running_phase") or {}).get("phase")
-        for c in out["cases"]:
+        shown = _shown_cases(cases, run)
+        print("rate against the window grid's phase:" + ("" if len(shown) == len(cases) else
+              f" {len(shown)} of the {len(cases)} phases (phase 0, the worst, evenly spaced; --json lists "
+              "all, --plot draws all)"))
+        for c in shown:
             mark = "   <- the simulator's and the runtime's grid" if c["phase"] == run else ""
             print(f"  phase {c['phase'] * 1e3:7.3f} ms   exact {c['rate']:.6g}   certified {_g(c['certified_rate'])}"
                   + mark)
@@ -141,6 +154,20 @@ def print_loop_table(out: dict[str, Any]) -> None:
     if out.get("plot"):
         print(f"plot                     {out['plot']}")
     print(out["status"])
+
+
+#: Phases the table lists at most (the JSON lists every phase).
+TABLE_PHASES = 12
+
+
+def _shown_cases(cases: list[dict[str, Any]], running: float | None) -> list[dict[str, Any]]:
+    """Every case, or, for many phases, the running phase, the worst and evenly spaced ones, in order."""
+    if len(cases) <= TABLE_PHASES:
+        return cases
+    keep = {round(i * (len(cases) - 1) / (TABLE_PHASES - 3)) for i in range(TABLE_PHASES - 2)}
+    keep.add(min(range(len(cases)), key=lambda i: cases[i]["rate"]))
+    keep.update(i for i, c in enumerate(cases) if c["phase"] == running)
+    return [cases[i] for i in sorted(keep)]
 
 
 def _g(v: float | None) -> str:

@@ -70,6 +70,19 @@ def _int_at_least(lo: int, what: str = "") -> Any:
     return parse
 
 
+def _phases(text: str) -> int | str:
+    """``--phases``: a whole number >= 1 or ``us`` (every whole microsecond of the window)."""
+    if text == "us":
+        return text
+    try:
+        return _int_at_least(1)(text)
+    except argparse.ArgumentTypeError as exc:
+        raise argparse.ArgumentTypeError(f"{exc} (or 'us': every whole-microsecond phase)") from None
+
+
+_phases.__name__ = "phases"
+
+
 def _float(positive: bool = False, nonnegative: bool = False) -> Any:
     def parse(text: str) -> float:
         try:
@@ -190,8 +203,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "median, held command, over the window grid's phase); plant: the continuous loop on "
                         "the switched plant (saltation at the reversals); paper: the paper's linearisation "
                         "(forward constants, Corollaries 1-2); all: the three side by side")
-    s.add_argument("--phases", type=_int_at_least(1), default=8,
-                   help="phases of the window grid computed for --model sampled")
+    s.add_argument("--phases", type=_phases, default=8,
+                   help="phases of the window grid computed for --model sampled: N equally spaced (default 8), "
+                        "or 'us': every whole microsecond of the window (5000 at 5 ms), the phases a runtime on "
+                        "the camera's microsecond time base can run; with --executor processes (the default "
+                        "for 'us') about half a minute on two cores")
+    s.add_argument("--executor", default=None, metavar="SPEC",
+                   help="where blocks of --model sampled's phases run: serial, processes[:N], dask-local[:N] "
+                        "or dask:ADDRESS (default: serial, processes for --phases us)")
     s.add_argument("--error-bound", choices=("setup", "theorem1"), default="setup",
                    help="per-window error bound of --model sampled's radii: setup ([iss] eps_q, eps_l, e.g. "
                         "measured by calibrate) or theorem1 (Theorem 1 over the orbit's envelope plus the count "

@@ -355,3 +355,31 @@ def test_certify_plot_is_the_sampled_models(model, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--plot" in err[0] and "sampled" in err[0]
     assert not (tmp_path / "r.png").exists()
+
+
+@pytest.mark.parametrize("bad", ["0", "-3", "many", "2.5"])
+def test_certify_phases_bad_value(capsys, bad):
+    assert main(["certify", "--phases", bad]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--phases" in err[0] and "'us'" in err[0]
+
+
+def test_certify_bad_executor_one_line(capsys):
+    assert main(["certify", "--phases", "2", "--no-iss", "--executor", "nowhere"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "nowhere" in err[0]
+
+
+def test_certify_phases_us_table_and_json(capsys, monkeypatch):
+    """--phases us through the CLI, on a coarse quantum (0.5 ms: ten phases) so that it is quick."""
+    from ebvs_cert.certify import loop_models, phase_scan
+
+    monkeypatch.setattr(phase_scan, "PHASE_QUANTUM", 5e-4)
+    monkeypatch.setattr(loop_models, "PHASE_QUANTUM", 5e-4)
+    assert main(["certify", "--phases", "us", "--no-iss", "--executor", "serial"]) == 0
+    out = capsys.readouterr().out
+    assert "every whole-microsecond phase" in out and "proved at every whole-microsecond phase (10" in out
+    assert "11 of the 11 phases" not in out  # eleven phases fit the table: none left out
+    assert main(["certify", "--phases", "us", "--no-iss", "--executor", "serial", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["certified"] and len(d["cases"]) in (10, 11)

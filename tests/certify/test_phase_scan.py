@@ -1,0 +1,58 @@
+"""The phases of the window grid: the microsecond grid, blocks in worker processes against one
+continuation, and the certificate over every whole-microsecond phase."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from ebvs_cert.certify import loop_models, phase_scan
+from ebvs_cert.certify.loop_models import certify_sampled_loop
+from ebvs_cert.certify.sampled import SampledLoop
+from ebvs_cert.exceptions import ConfigError
+
+#: Cold-started blocks and one continuation find the same orbit to Newton's tolerance.
+RATE_RTOL = 1e-8
+
+
+def test_the_microsecond_grid():
+    g = phase_scan.phase_grid(0.005, "us")
+    assert len(g) == 5000 and g[0] == 0.0 and g[1234] == 1234 * 1e-6 and g[-1] < 0.005
+    assert g == sorted(set(g))
+    assert phase_scan.phase_grid(0.005, 3) == [0.0, 0.005 / 3, 0.01 / 3]
+    for bad in (0, -2, "x", True, 2.5):
+        with pytest.raises(ConfigError, match="positive integer or 'us'"):
+            phase_scan.phase_grid(0.005, bad)
+    with pytest.raises(ConfigError, match="whole microseconds"):
+        phase_scan.phase_grid(0.0050005, "us")
+
+
+def test_blocks_in_processes_equal_one_continuation(paper, monkeypatch):
+    loop = SampledLoop(paper)
+    grid = [i * 2e-4 for i in range(7)]
+    serial, f1 = phase_scan.scan_phases(loop, grid)
+    monkeypatch.setattr(phase_scan, "BLOCK_PHASES", 3)  # three blocks, each from a cold start
+    parted, f2 = phase_scan.scan_phases(loop, grid, executor="processes:2")
+    assert f1 is None and f2 is None and list(serial) == list(parted) == grid
+    for ph in grid:
+        a, b = serial[ph], parted[ph]
+        assert b.rate == pytest.approx(a.rate, rel=RATE_RTOL)
+        assert b.case["certified"] and a.case["certified"]
+        assert b.case["certified_rate"] == pytest.approx(a.case["certified_rate"], rel=1e-6)
+    kept = [ph for ph in grid if parted[ph].orbit is not None]
+    assert 0.0 in kept and min(grid, key=lambda p: parted[p].rate) in kept and len(kept) <= 4
+    assert all(parted[ph].cert is not None for ph in kept)
+
+
+def test_every_microsecond_phase_certified(paper, monkeypatch):
+    """The 'us' mode end to end on a coarse quantum (1 ms: five phases of the 5 ms window)."""
+    monkeypatch.setattr(phase_scan, "PHASE_QUANTUM", 1e-3)
+    monkeypatch.setattr(loop_models, "PHASE_QUANTUM", 1e-3)
+    c = certify_sampled_loop(paper, phases="us", iss=False)
+    grid = [c_["phase"] for c_ in c.cases]
+    assert {0.0, 0.001, 0.002, 0.003, 0.004} <= set(round(p, 12) for p in grid) and len(grid) in (5, 6)
+    assert c.certified and c.certified_rate <= c.floquet_rate and c.certified_rate >= 0.97 * c.floquet_rate
+    assert c.floquet_rate == min(x["rate"] for x in c.cases)
+    assert "every whole-microsecond phase" in c.covers and "(5" in c.covers
+    assert c.running_phase["phase"] == 0.0 and math.isfinite(c.between["kappa"])
