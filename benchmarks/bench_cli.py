@@ -71,7 +71,8 @@ def main(rounds: int = ROUNDS) -> None:
     us, out = _time([*cli, "certify", "--phases", "us", "--json"], 1)
     d = json.loads(out)
     rows.append(("ebvs-cert certify --phases us --json", us,
-                 f"{len(d['cases'])} phases, certified {d['certified']}, rate {d['certified_rate']:.5g} of "
+                 f"{len(d['cases'])} phases, certified {d['certified']}, rate "
+                 f"{'-' if d['certified_rate'] is None else format(d['certified_rate'], '.5g')} of "
                  f"exact {d['floquet_rate']:.5g}/s; once"))
     sim, out = _time([*cli, "simulate", "--duration", str(SIM_SECONDS), "--json"], rounds)
     d = json.loads(out)

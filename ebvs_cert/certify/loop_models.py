@@ -49,7 +49,6 @@ from .phase_scan import (
     PHASE_QUANTUM,
     RUNNING_PHASE,
     PhaseResult,
-    certify_phase,
     phase_grid,
     phase_result,
     scan_phases,
@@ -393,11 +392,10 @@ def certify_sampled_loop(setup: Setup, phases: int | str = DEFAULT_PHASES, media
                 return seen[q].rate
 
             ph = _golden_min(rate_at, lo, hi, REFINE_STEPS) % dt
-            if ph not in results:
-                results[ph] = (certify_phase(loop, ph) if ph not in seen else
-                               phase_result(loop, seen[ph], max_discrete_rate(list(seen[ph].A), dt, seen[ph].rate)))
+            if ph not in results:  # the search evaluated it: its orbit is in seen
+                results[ph] = phase_result(loop, seen[ph], max_discrete_rate(list(seen[ph].A), dt, seen[ph].rate))
     except CertificationError as exc:  # a phase without a periodic orbit the model covers
-        done = ", ".join(f"{p * 1e3:.3f}" for p in sorted(results)) or "none"
+        done = _phases_done(sorted(results))
         return LoopCertificate("sampled", math.nan, False, None, None, f"not certified: {exc}",
                                f"nothing: a phase of the window grid has no orbit the model covers (phases done [ms]: "
                                f"{done})", (), None, (), {"total": time.perf_counter() - t0})
@@ -456,6 +454,13 @@ def certify_sampled_loop(setup: Setup, phases: int | str = DEFAULT_PHASES, media
     return LoopCertificate("sampled", exact, all_ok and not notes, cert_rate if not notes else None, kappa,
                            status, covers, tuple(cases), iss_out, tuple(dict.fromkeys(notes)), sec,
                            _running_phase(loop, results), between)
+
+
+def _phases_done(done: list[float]) -> str:
+    """The phases computed before a failure [ms]: each, or for many their count and range."""
+    if len(done) <= 20:
+        return ", ".join(f"{p * 1e3:.3f}" for p in done) or "none"
+    return f"{len(done)} from {done[0] * 1e3:.3f} to {done[-1] * 1e3:.3f}"
 
 
 def _between(loop: SampledLoop, results: dict[float, PhaseResult], worst_phase: float,

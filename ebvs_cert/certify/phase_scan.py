@@ -21,12 +21,13 @@ Examples
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from ..exceptions import CertificationError, ConfigError
-from ..executor import ExecutorSpec, map_tasks
+from ..executor import ExecutorSpec, map_tasks, parse_executor_spec
 from ..setup import Plant, Setup
 from .between import between_instants
 from .discrete import DiscreteCertificate, max_discrete_rate
@@ -86,12 +87,16 @@ def phase_grid(dt: float, phases: int | str) -> list[float]:
     """
     if phases == "us":
         n = dt / PHASE_QUANTUM
-        if abs(n - round(n)) > 1e-6 * max(1.0, n):
-            raise ConfigError(f"phases 'us' needs a window of whole microseconds, got dt = {dt:g} s")
+        if abs(n - round(n)) > 1e-9 * max(1.0, n):  # rounding of dt's decimal only, not a fraction of a us
+            raise ConfigError(f"phases 'us' needs a window of whole microseconds, got dt = {dt!r} s")
         return [i * PHASE_QUANTUM for i in range(round(n))]
-    if isinstance(phases, bool) or not isinstance(phases, int) or phases < 1:
+    try:
+        count = operator.index(phases) if not isinstance(phases, (bool, str)) else 0
+    except TypeError:
+        count = 0
+    if count < 1:
         raise ConfigError(f"phases must be a positive integer or 'us', got {phases!r}")
-    return [dt * i / phases for i in range(phases)]
+    return [dt * i / count for i in range(count)]
 
 
 def phase_result(loop: SampledLoop, orb: SampledOrbit, cert: DiscreteCertificate, keep: bool = True) -> PhaseResult:
@@ -144,9 +149,11 @@ def certify_phase(loop: SampledLoop, phase: float, z0: Any = None, keep: bool = 
     Raises
     ------
     CertificationError
-        If the phase has no periodic orbit the model covers.
+        If the phase has no periodic orbit the model covers, or its rate is not a number.
     """
     orb = loop.analyse(phase, z0=z0)
+    if not math.isfinite(orb.rate):
+        raise CertificationError(f"the rate at phase {phase * 1e3:.4f} ms is not a number ({orb.rate})")
     return phase_result(loop, orb, max_discrete_rate(list(orb.A), loop.setup.control.dt, orb.rate), keep)
 
 
@@ -208,7 +215,7 @@ def scan_phases(loop: SampledLoop, grid: Sequence[float], executor: ExecutorSpec
     failure : str or None
         The message of a phase without a periodic orbit the model covers (its block stops there).
     """
-    if executor is None or executor == "serial":
+    if executor is None or (isinstance(executor, str) and parse_executor_spec(executor)[0] == "serial"):
         out, failure = _run_block(loop, grid, progress)
         return {r.phase: r for r in out}, failure
     blocks = [list(grid[i:i + BLOCK_PHASES]) for i in range(0, len(grid), BLOCK_PHASES)]

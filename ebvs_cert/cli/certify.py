@@ -21,9 +21,9 @@ from ..certify.pipeline import BOTH_SDP_MAX_STATES, certify_ltv, check_sdp_degre
 from ..certify.roa import certify_region
 from ..certify.robust import box_certificate, sampled_region_of_attraction
 from ..exceptions import CertificationError
-from ..executor import ProgressCallback, parse_executor_spec, resolve_executor
+from ..executor import ProgressCallback, resolve_executor
 from .common import PROG, check_figure_path, not_certified, print_json, print_table, progress
-from .loops import certify_loop, cmd_certify_loop, loop_report
+from .loops import certify_loop, check_phase_options, cmd_certify_loop, loop_report
 from .setup_args import load_cli_setup
 
 __all__ = ["cmd_certify", "cmd_certify_ltv", "cmd_stability_map", "cmd_robust", "print_certificate_table",
@@ -47,6 +47,7 @@ def cmd_certify(args: argparse.Namespace) -> int:
     model = getattr(args, "model", "paper")
     if model in ("plant", "sampled"):
         return cmd_certify_loop(args)
+    check_phase_options(setup, args)  # as cmd_certify_loop does: fails before any work
     if model == "all":
         return _certify_all(setup, args)
     check_sdp_degree(orbit_system(setup, fast=True), args.degree)
@@ -65,8 +66,6 @@ def cmd_certify(args: argparse.Namespace) -> int:
 
 def _certify_all(setup: Any, args: argparse.Namespace) -> int:
     """``certify --model all``: the three models side by side (exit 0 only if all three certify)."""
-    if args.executor:
-        parse_executor_spec(args.executor)  # a bad spec is refused before any work
     with progress("certify --model all: paper, plant, sampled", enabled=not args.json):
         paper = certify_setup(setup, degree=args.degree, iss=not args.no_iss, model="paper").to_dict()
         loops = {m: loop_report(setup, certify_loop(setup, m, not args.no_iss, args.phases, executor=args.executor))

@@ -11,6 +11,7 @@ from typing import Any
 
 from ..certify.loop_models import LoopCertificate, certify_plant_loop, certify_sampled_loop
 from ..certify.loop_plots import plot_phase_rates
+from ..certify.phase_scan import phase_grid
 from ..exceptions import ConfigError
 from ..executor import parse_executor_spec
 from ..setup import Setup
@@ -70,6 +71,28 @@ def loop_report(setup: Setup, cert: LoopCertificate) -> dict[str, Any]:
     return out
 
 
+def check_phase_options(setup: Setup, args: argparse.Namespace) -> None:
+    """Refuse a bad ``--executor`` spec, or ``--phases us`` with a window of no whole microseconds,
+    before any work.
+
+    Parameters
+    ----------
+    setup : Setup
+        The setup whose window the phases divide.
+    args : argparse.Namespace
+        ``phases`` and ``executor``.
+
+    Raises
+    ------
+    ConfigError
+        If either option cannot be used.
+    """
+    if getattr(args, "executor", None):
+        parse_executor_spec(args.executor)
+    if getattr(args, "phases", None) == "us":
+        phase_grid(setup.control.dt, "us")
+
+
 def cmd_certify_loop(args: argparse.Namespace) -> int:
     """Certify the plant or sampled model of the setup's loop.
 
@@ -85,8 +108,7 @@ def cmd_certify_loop(args: argparse.Namespace) -> int:
         0 certified, 1 not certified.
     """
     setup = load_cli_setup(args)
-    if getattr(args, "executor", None):
-        parse_executor_spec(args.executor)  # a bad spec is refused before any work
+    check_phase_options(setup, args)
     if args.model == "plant" and getattr(args, "error_bound", "setup") != "setup":
         raise ConfigError("--error-bound theorem1 is the sampled model's (per-window bounds); --model plant "
                           "takes the error bound of [iss]")
@@ -167,6 +189,7 @@ def _shown_cases(cases: list[dict[str, Any]], running: float | None) -> list[dic
     keep = {round(i * (len(cases) - 1) / (TABLE_PHASES - 3)) for i in range(TABLE_PHASES - 2)}
     keep.add(min(range(len(cases)), key=lambda i: cases[i]["rate"]))
     keep.update(i for i, c in enumerate(cases) if c["phase"] == running)
+    keep.update([i for i, c in enumerate(cases) if not c["certified"]][:3])  # what failed, first
     return [cases[i] for i in sorted(keep)]
 
 

@@ -56,3 +56,26 @@ def test_every_microsecond_phase_certified(paper, monkeypatch):
     assert c.floquet_rate == min(x["rate"] for x in c.cases)
     assert "every whole-microsecond phase" in c.covers and "(5" in c.covers
     assert c.running_phase["phase"] == 0.0 and math.isfinite(c.between["kappa"])
+
+
+def test_grid_counts_of_numpy_ints_and_a_near_whole_window():
+    import numpy as np
+
+    assert phase_scan.phase_grid(0.005, np.int64(4)) == phase_scan.phase_grid(0.005, 4)
+    with pytest.raises(ConfigError, match="whole microseconds"):
+        phase_scan.phase_grid(0.0050000049, "us")  # 5000.0049 us: not whole
+    assert len(phase_scan.phase_grid(0.005 + 1e-18, "us")) == 5000  # dt's decimal rounding only
+
+
+def test_a_failing_phase_is_not_certified_and_says_which(paper, monkeypatch):
+    real = phase_scan.SampledLoop.analyse
+
+    def analyse(self, phase, z0=None):
+        if phase >= 0.0024:
+            raise phase_scan.CertificationError(f"no orbit at {phase}")
+        return real(self, phase, z0=z0)
+
+    monkeypatch.setattr(phase_scan.SampledLoop, "analyse", analyse)
+    c = certify_sampled_loop(paper, phases=8, iss=False)
+    assert not c.certified and c.certified_rate is None and "no orbit at 0.0025" in c.status
+    assert "0.000, 0.625, 1.250, 1.875" in c.covers

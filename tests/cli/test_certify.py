@@ -383,3 +383,13 @@ def test_certify_phases_us_table_and_json(capsys, monkeypatch):
     assert main(["certify", "--phases", "us", "--no-iss", "--executor", "serial", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["certified"] and len(d["cases"]) in (10, 11)
+
+
+def test_certify_all_refuses_us_phases_of_a_fractional_window_before_work(tmp_path, capsys):
+    f = tmp_path / "s.toml"
+    f.write_text("[control]\ndt = 0.0049833887043189366\n")  # 1.5 s / 301: no whole microseconds
+    for model in ("all", "paper", "sampled"):
+        assert main(["certify", "--model", model, "--phases", "us", "--config", str(f), "--no-iss"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "whole microseconds" in err[0]
+    assert main(["certify", "--model", "paper", "--executor", "nowhere"]) == 2
