@@ -432,7 +432,8 @@ def certify_sampled_loop(setup: Setup, phases: int | str = DEFAULT_PHASES, media
         covers = (f"the {len(cases)} phases of the window grid computed in [0, {dt * 1e3:g} ms) "
                   f"({len(grid)} equally spaced{extra}); "
                   "among them phase 0, the one the simulator and the runtime run; between grid phases the rate is "
-                  "not proved (a runtime whose reference clock is not its window grid's runs such a phase)")
+                  "not proved (a runtime whose reference clock is not its window grid's runs such a phase; "
+                  "phases='us', --phases us in the CLI, certifies every whole-microsecond phase)")
     if notes:
         covers += "; the linearisation is not valid where the notes say (ties, stiction, high-gain switch)"
     if all_ok:

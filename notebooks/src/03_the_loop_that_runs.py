@@ -100,6 +100,25 @@ ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
 ax.grid(alpha=0.3)
 
 # %% [markdown]
+# ## Every phase a microsecond clock can run
+#
+# Eight phases and a refinement find the worst phase, but prove the rate only where they look.
+# An event camera stamps its events in whole microseconds, so a runtime whose windows start at an
+# event and whose law reads its time from the events can only run a whole-microsecond phase: 5000
+# of them at 5 ms. `phases="us"` certifies each of them, in blocks on worker processes (about half
+# a minute on two cores). Between them the rate stays unproved, and `covers` says so. In quick mode
+# 20 equally spaced phases stand in for the 5000.
+
+# %%
+every = ec.certify_setup(setup, model="sampled", phases=20 if QUICK else "us", iss=False,
+                         executor=None if QUICK else "processes")
+n_ok = sum(c["certified"] for c in every.cases)
+print(f"{len(every.cases)} phases computed, {n_ok} certified; worst exact {every.floquet_rate:.5f} 1/s, "
+      f"certified {every.certified_rate:.5f} 1/s")
+print(every.status)
+print("covers:", every.covers)
+
+# %% [markdown]
 # ## The simulator's measured decay
 #
 # Start the loop 3 cm off the orbit and watch the perturbation die out. Per period of the orbit we
