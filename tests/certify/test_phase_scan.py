@@ -79,3 +79,15 @@ def test_a_failing_phase_is_not_certified_and_says_which(paper, monkeypatch):
     c = certify_sampled_loop(paper, phases=8, iss=False)
     assert not c.certified and c.certified_rate is None and "no orbit at 0.0025" in c.status
     assert "0.000, 0.625, 1.250, 1.875" in c.covers
+
+
+@pytest.mark.slow
+def test_every_whole_microsecond_phase_of_the_paper_loop(paper):
+    """The README's claim, at the real quantum: all 5000 phases of the 5 ms window (and the refined
+    worst) certified, at >= 0.97 of the worst exact rate and never above any phase's own."""
+    c = certify_sampled_loop(paper, phases="us", iss=False, executor="processes:2")
+    phases = {round(x["phase"] * 1e6, 6) for x in c.cases}
+    assert set(range(5000)) <= phases and len(c.cases) <= 5001
+    assert c.certified and all(x["certified"] for x in c.cases)
+    assert all(x["certified_rate"] <= x["rate"] for x in c.cases)
+    assert 0.97 * c.floquet_rate <= c.certified_rate <= c.floquet_rate == min(x["rate"] for x in c.cases)
