@@ -99,8 +99,8 @@ def phase_grid(dt: float, phases: int | str) -> list[float]:
     return [dt * i / count for i in range(count)]
 
 
-def phase_result(loop: SampledLoop, orb: SampledOrbit, cert: DiscreteCertificate, keep: bool = True) -> PhaseResult:
-    """A phase's result from its orbit and certificate (the motion inside its windows computed).
+def phase_result(loop: SampledLoop, orb: SampledOrbit, cert: DiscreteCertificate) -> PhaseResult:
+    """A phase's full result from its orbit and certificate (the motion inside its windows computed).
 
     Parameters
     ----------
@@ -110,8 +110,6 @@ def phase_result(loop: SampledLoop, orb: SampledOrbit, cert: DiscreteCertificate
         The phase's orbit.
     cert : DiscreteCertificate
         Its certificate.
-    keep : bool
-        Keep the full orbit and certificate.
 
     Returns
     -------
@@ -125,10 +123,10 @@ def phase_result(loop: SampledLoop, orb: SampledOrbit, cert: DiscreteCertificate
         bk, bg = (math.inf if b.kappa is None else b.kappa), b.gain
     else:
         bk = bg = math.nan
-    return PhaseResult(orb.phase, orb.rate, case, bk, bg, orb if keep else None, cert if keep else None)
+    return PhaseResult(orb.phase, orb.rate, case, bk, bg, orb, cert)
 
 
-def certify_phase(loop: SampledLoop, phase: float, z0: Any = None, keep: bool = True) -> PhaseResult:
+def certify_phase(loop: SampledLoop, phase: float, z0: Any = None) -> PhaseResult:
     """The orbit, exact rate and certificate of one phase.
 
     Parameters
@@ -139,8 +137,6 @@ def certify_phase(loop: SampledLoop, phase: float, z0: Any = None, keep: bool = 
         The grid's offset [s].
     z0 : numpy.ndarray, optional
         A state near the orbit's first instant (a continuation's start).
-    keep : bool
-        Keep the full orbit and certificate.
 
     Returns
     -------
@@ -154,7 +150,7 @@ def certify_phase(loop: SampledLoop, phase: float, z0: Any = None, keep: bool = 
     orb = loop.analyse(phase, z0=z0)
     if not math.isfinite(orb.rate):
         raise CertificationError(f"the rate at phase {phase * 1e3:.4f} ms is not a number ({orb.rate})")
-    return phase_result(loop, orb, max_discrete_rate(list(orb.A), loop.setup.control.dt, orb.rate), keep)
+    return phase_result(loop, orb, max_discrete_rate(list(orb.A), loop.setup.control.dt, orb.rate))
 
 
 def _block(item: tuple[Setup, int, bool, Plant | None, Sequence[float]]) -> tuple[list[PhaseResult], str | None]:
@@ -174,7 +170,7 @@ def _run_block(loop: SampledLoop, phases: Sequence[float],
             r = certify_phase(loop, ph, z0)
         except CertificationError as exc:
             return out, str(exc)
-        assert r.orbit is not None  # kept: certify_phase's default
+        assert r.orbit is not None  # certify_phase's result is full
         z0 = r.orbit.z[0].copy()  # the next phase's first instant is less than a window later
         if worst < 0 or r.rate < out[worst].rate:
             if worst >= 0 and out[worst].phase != RUNNING_PHASE:
