@@ -52,6 +52,8 @@ __all__ = [
     "load",
     "cache_dir",
     "compiler_id",
+    "compile_source",
+    "cpu_id",
 ]
 
 #: Compiler flags of the shared library (no ``main``).
@@ -242,21 +244,23 @@ def compiler_id(compiler: str) -> str:
     return (proc.stdout.splitlines() or [""])[0]
 
 
-def _build_key(source: bytes, compiler: str, flags: tuple[str, ...]) -> str:
-    import casadi as ca
-
+def _build_key(source: bytes, compiler: str, flags: tuple[str, ...], tag: str) -> str:
     h = hashlib.sha256()
-    version = str(getattr(ca, "__version__", "unknown"))  # casadi's stubs do not declare it
-    for part in (source, version.encode(), compiler.encode(), compiler_id(compiler).encode(),
-                 " ".join(flags).encode()):
+    for part in (source, tag.encode(), compiler.encode(), compiler_id(compiler).encode(), " ".join(flags).encode()):
         h.update(part)
         h.update(b"\0")
     return h.hexdigest()[:24]
 
 
-def _compile(src: Path, flags: tuple[str, ...], suffix: str, libs: tuple[str, ...] = ("-lm",)) -> Path:
+def _casadi_tag() -> str:
+    import casadi as ca
+
+    return "casadi " + str(getattr(ca, "__version__", "unknown"))  # casadi's stubs do not declare it
+
+
+def _compile(src: Path, flags: tuple[str, ...], suffix: str, libs: tuple[str, ...] = ("-lm",), tag: str | None = None) -> Path:
     cc = find_compiler()
-    key = _build_key(src.read_bytes(), cc, flags)
+    key = _build_key(src.read_bytes(), cc, flags, _casadi_tag() if tag is None else tag)
     target = cache_dir() / f"{src.stem}-{key}{suffix}"
     if target.exists():
         return target
@@ -271,6 +275,62 @@ def _compile(src: Path, flags: tuple[str, ...], suffix: str, libs: tuple[str, ..
         raise CodegenError(f"C compiler failed (exit {proc.returncode}): {' '.join(cmd)}\n{proc.stderr}")
     os.replace(tmp, target)  # atomic: concurrent builds never see a half-written file
     return target
+
+
+@lru_cache(maxsize=1)
+def cpu_id() -> str:
+    """The processor's identity, for builds that target it (``-march=native``).
+
+    Returns
+    -------
+    str
+        On Linux the model name and feature flags of ``/proc/cpuinfo``'s first processor;
+        elsewhere the platform's machine and processor names.
+    """
+    import platform
+
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as fh:
+            keep = []
+            for line in fh:
+                if not line.strip():
+                    break  # the first processor's block only
+                if line.split(":")[0].strip() in ("vendor_id", "model name", "flags", "Features", "CPU part"):
+                    keep.append(line.strip())
+        if keep:
+            return "\n".join(keep)
+    except OSError:
+        pass
+    return f"{platform.machine()} {platform.processor()}"
+
+
+def compile_source(src: str | Path, flags: tuple[str, ...], tag: str = "") -> Path:
+    """Shared library (or program) of a C source of ours, cached by its hash, the compiler and flags.
+
+    The package's own C kernels (the simulator's, :mod:`ebvs_cert.sim.kernels`) are built
+    with this; nothing of CasADi enters them or their key.
+
+    Parameters
+    ----------
+    src : str or Path
+        The C source.
+    flags : tuple of str
+        Compiler flags (``-shared -fPIC`` for a library).
+    tag : str
+        Whatever else the build depends on, made part of its key (for ``-march=native``:
+        :func:`cpu_id`, so a cache folder shared by different machines keeps one build each).
+
+    Returns
+    -------
+    Path
+        The build in :func:`cache_dir` (``.so`` when ``-shared`` is among the flags).
+
+    Raises
+    ------
+    CodegenError
+        If no compiler is found or it fails.
+    """
+    return _compile(Path(src), tuple(flags), ".so" if "-shared" in flags else "", tag=tag)
 
 
 def compile_shared(gen: GeneratedCode) -> Path:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from .. import events
 from ..codegen import compile_program, find_compiler, generate
-from ..events import write_evt3
 from ..exceptions import ConfigError
 from ..sim.closed_loop import SimConfig, plot_simulation, simulate
 from ..sim.dvs import DvsParams
@@ -91,7 +91,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         if res.events is None:
             raise ConfigError("--events-out needs events in the loop (drop --ideal)")
         out["events_out"] = args.events_out
-        out["events_out_bytes"] = write_evt3(args.events_out, res.events, setup.camera.width,
+        out["events_out_bytes"] = events.write_evt3(args.events_out, res.events, setup.camera.width,
                                              setup.camera.height)
     report(args, "closed-loop simulation" + (f", figure written to {out['plot']}" if plot is not None else ""), out)
     return 0

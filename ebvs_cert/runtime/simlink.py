@@ -89,7 +89,7 @@ def camera_process(setup: Setup, events_addr: tuple[str, int], command_port: int
     bt, bx, bv = np.empty(SUBSTEPS + 1), np.empty(SUBSTEPS + 1), np.empty(SUBSTEPS + 1)
     error = None
     # the first window's kernels (plant, camera, encoder) are loaded before the clock starts,
-    # on a throwaway camera: numba's first call in a process takes about a second
+    # on a throwaway camera: loading (after an install, building) the compiled kernels is start-up
     rk4_window(x, v, 0.0, 0.0, dt, SUBSTEPS, pf, pb, pl.beta, bt, bx, bv)
     encode_evt3(load_camera_kernels(setup, DvsParams(), bt, bx))
     time.sleep(start_delay)

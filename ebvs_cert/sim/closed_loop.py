@@ -22,7 +22,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-import numba
 import numpy as np
 
 from ..codegen import load
@@ -30,6 +29,7 @@ from ..exceptions import ConfigError, SimulationError
 from ..model.alphas import resolve_alphas
 from ..setup import Setup, paper_setup
 from .dvs import DvsCamera, DvsParams, load_camera_kernels
+from .kernels import bind_plant, rk4_window
 from .study import calibrate_alphas
 
 __all__ = ["SimConfig", "SimulationResult", "simulate", "orbit_metrics", "rk4_window", "plot_simulation",
@@ -106,66 +106,6 @@ def _median(values: list[float]) -> float:
     s = sorted(values)
     h = len(s) // 2
     return s[h] if len(s) % 2 else 0.5 * (s[h - 1] + s[h])
-
-
-@numba.njit(cache=True)
-def rk4_window(x: float, v: float, u: float, t0: float, dt: float, nsub: int, pf: np.ndarray, pb: np.ndarray,
-               beta: float, out_t: np.ndarray, out_x: np.ndarray, out_v: np.ndarray) -> tuple[float, float]:
-    """Integrate the plant over one window with the command held (compiled by numba).
-
-    xddot = -p1 v + p2 u - p3, the coefficients blended between the forward and backward
-    sets by sw = (1 + tanh(beta v)) / 2 (the plant of :class:`~ebvs_cert.model.plant.PlantModel`),
-    by ``nsub`` RK4 steps.
-
-    Parameters
-    ----------
-    x, v : float
-        Position [m] and velocity [m/s] at the window's start.
-    u : float
-        Duty command, held over the window.
-    t0 : float
-        The window's start [s].
-    dt : float
-        Window length [s].
-    nsub : int
-        RK4 steps in the window.
-    pf, pb : numpy.ndarray
-        (p1, p2, p3) forward and backward.
-    beta : float
-        Sharpness of the forward/backward switch [s/m].
-    out_t, out_x, out_v : numpy.ndarray
-        ``nsub + 1`` samples of time, position and velocity, filled in (the start included).
-
-    Returns
-    -------
-    tuple of float
-        Position and velocity at the window's end.
-    """
-    h = dt / nsub
-    out_t[0], out_x[0], out_v[0] = t0, x, v
-    for k in range(nsub):  # the right-hand side depends on v only: x' = v, v' = f(v, u)
-        v1 = v
-        a1 = _accel(v1, u, pf, pb, beta)
-        v2 = v + 0.5 * h * a1
-        a2 = _accel(v2, u, pf, pb, beta)
-        v3 = v + 0.5 * h * a2
-        a3 = _accel(v3, u, pf, pb, beta)
-        v4 = v + h * a3
-        a4 = _accel(v4, u, pf, pb, beta)
-        x += h / 6 * (v1 + 2 * v2 + 2 * v3 + v4)
-        v += h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
-        out_t[k + 1], out_x[k + 1], out_v[k + 1] = t0 + (k + 1) * h, x, v
-    return x, v
-
-
-@numba.njit(cache=True, inline="always")
-def _accel(vs: float, u: float, pf: np.ndarray, pb: np.ndarray, beta: float) -> float:
-    """The plant's xddot at velocity vs and command u (the coefficients blended by the switch)."""
-    sw = 0.5 * (1.0 + math.tanh(beta * vs))
-    p1 = sw * pf[0] + (1 - sw) * pb[0]
-    p2 = sw * pf[1] + (1 - sw) * pb[1]
-    p3 = sw * pf[2] + (1 - sw) * pb[2]
-    return -p1 * vs + p2 * u - p3
 
 
 def orbit_metrics(t: np.ndarray, x_rel: np.ndarray, v: np.ndarray, a: float, omega: float,
@@ -269,7 +209,7 @@ class SimulationResult:
     """The count constants used (alpha_q, alpha_l); NaN in the ideal mode."""
     setup_seconds: float = 0.0
     """Wall-clock time of the start-up before the first window [s]: the camera's construction
-    and the loading of the compiled kernels (numba's first call in a process)."""
+    and the loading (on first use, the building) of the compiled kernels."""
 
     @property
     def realtime_factor(self) -> float:
@@ -380,11 +320,11 @@ def simulate(setup: Setup | None = None, cfg: SimConfig | None = None,
         it = tqdm(it, desc="simulate", unit="window", leave=False)
     advance = cam.advance if cam is not None else None
     switching = cfg.target_switch is not None
-    beta = pl.beta
-    # the kernels of a window (plant, camera) are loaded before the clock starts, on a throwaway
-    # camera with its own generator: numba's first call in a process, about a second, is
-    # start-up (setup_seconds), not the loop's speed
-    rk4_window(x, v, 0.0, 0.0, dt, nsub, pf, pb, beta, bt, bx, bv)
+    # the kernels of a window (plant, camera) are loaded before the clock starts, the camera's
+    # on a throwaway camera with its own generator: building or loading the compiled kernels
+    # is start-up (setup_seconds), not the loop's speed
+    plant = bind_plant(nsub, pf, pb, pl.beta, bt, bx, bv)
+    plant(x, v, 0.0, 0.0, dt)
     if cam is not None:
         load_camera_kernels(setup, cfg.dvs, bt, bx - target(0.0))
     setup_s = time.perf_counter() - t_setup
@@ -401,7 +341,7 @@ def simulate(setup: Setup | None = None, cfg: SimConfig | None = None,
             raise SimulationError(f"controller returned {u} at t = {t0:.3f} s")
         rows.append((t0, x, v, u, xv_hat, v_hat, c))
         x_start = x - c
-        x, v = rk4_window(x, v, u, t0, dt, nsub, pf, pb, beta, bt, bx, bv)
+        x, v = plant(x, v, u, t0, dt)
         if not (math.isfinite(x) and math.isfinite(v)) or abs(x) > DIVERGED_X:
             raise SimulationError(f"the closed loop diverged at t = {t0:.2f} s (x = {x:.3g} m)")
         if advance is not None or window:

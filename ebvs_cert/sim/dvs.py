@@ -21,9 +21,9 @@ relative here to the camera's threshold C; refractory 0.5 ms) with shot noise
 0.5 Hz and leak 0.1 Hz per pixel;
 :meth:`DvsParams.ideal` turns every non-ideality off.
 
-The pixel loop is compiled by numba, one call per window and kernel: a branch-free pass over
+The pixel loop is compiled C (:mod:`.kernels`), one call per window and kernel: a branch-free pass over
 every pixel per sub-interval, then the pixels that cross one by one (see
-:func:`.dvs_kernel.window_events`). Events come out as a numpy structured array with fields
+:func:`.kernels.window_events`). Events come out as a numpy structured array with fields
 t (us), x, y (sensor pixel), p (+1 / -1).
 """
 
@@ -32,13 +32,14 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ..events import EVENT_DTYPE
 from ..exceptions import ConfigError, SimulationError
 from ..setup import Camera, Kernel, Pattern, Setup
-from .dvs_kernel import column_grid, flag_buffer, window_events
+from .kernels import bind_window, column_grid, flag_buffer
 from .profile_code import numeric_profile
 
 __all__ = ["DvsParams", "KernelSensor", "DvsCamera", "load_camera_kernels"]
@@ -155,7 +156,7 @@ class KernelSensor:
         self._ev_pix = np.empty(cap, np.int64)
         self._ev_p = np.empty(cap, np.int8)
         self._flags = flag_buffer(n)  # the compiled window's per-pixel crossing flags
-        self._args: tuple | None = None  # window_events' arguments after L and times
+        self._window: Any = None  # the compiled window bound to the state (kernels.bind_window)
         # shot noise: one Poisson stream of (time, pixel, polarity), drawn ahead in blocks
         self._nz_rate = params.shot_rate * n
         self._nz_t = np.empty(0)
@@ -239,7 +240,7 @@ class KernelSensor:
         self.ref = L[self.col_of_pixel].copy()
         self._last_L = L
         self._started = True
-        self._args = None
+        self._window = None
         if self.params.mismatch > 0:  # random initial residual, as in a camera that has been running
             self.ref -= self.rng.uniform(0, 1, self.ref.shape) * self.c_off
 
@@ -276,12 +277,13 @@ class KernelSensor:
         if self._nz_rate > 0 and (t0 < self._clock - CLOCK_SLACK or t0 > self._nz_end or t1 > self._nz_end):
             self._draw_noise(t0, t1)
         self._clock = t1
-        if self._args is None:  # the state and buffers the kernel works on (rebuilt when one is replaced)
-            # floats and a bool whatever the parameters were given as: one compiled specialisation
-            self._args = (self.ref, self.c_on, self.c_off, self.t_last, float(self.params.refractory),
-                          float(self.leak), self._ev_t, self._ev_pix, self._ev_p, self.store, self._flags,
-                          self._nz_t, self._nz_pix, self._nz_p, self._nz_pos)
-        n_ev, n_nz, net = window_events(L if L.flags.c_contiguous else np.ascontiguousarray(L), times, *self._args)
+        w = self._window
+        if w is None or not w.holds(self.ref, self.c_on, self.c_off, self.t_last):
+            # the kernel bound to the state and buffers (again when one is replaced)
+            self._window = bind_window(self.ref, self.c_on, self.c_off, self.t_last, float(self.params.refractory),
+                                       float(self.leak), self._ev_t, self._ev_pix, self._ev_p, self.store,
+                                       self._flags, self._nz_t, self._nz_pix, self._nz_p, self._nz_pos)
+        n_ev, n_nz, net = self._window(L if L.flags.c_contiguous else np.ascontiguousarray(L), times)
         n = n_ev + n_nz
         if self.store:
             if n > self._ev_t.shape[0]:
@@ -322,7 +324,7 @@ class KernelSensor:
         self._nz_pix = np.concatenate([q[1] for q in parts]).astype(np.int64)
         self._nz_p = np.concatenate([q[2] for q in parts]).astype(np.int8)
         self._nz_pos[0] = 0
-        self._args = None
+        self._window = None
 
     def residual(self) -> np.ndarray:
         """L - ref per pixel (for the exact count identity of the ideal camera).
@@ -448,9 +450,10 @@ class DvsCamera:
 def load_camera_kernels(setup: Setup, params: DvsParams, times: np.ndarray, x_rel: np.ndarray) -> np.ndarray:
     """Run the camera's compiled kernels once, on a throwaway camera with its own generator.
 
-    numba's first call in a process costs about a second; a loop that runs against a clock
-    (the simulator's timing, the simulated camera of sim-in-the-loop) pays it here, before the
-    clock starts. The run's own camera is untouched.
+    The first call in a process loads the compiled kernels (and, after an install, builds them,
+    a fraction of a second); a loop that runs against a clock (the simulator's timing, the
+    simulated camera of sim-in-the-loop) pays it here, before the clock starts. The run's own
+    camera is untouched.
 
     Parameters
     ----------

@@ -25,9 +25,9 @@ from typing import Any
 
 import numpy as np
 
+from .. import events
 from .. import model as model_pkg
 from ..cache import cached_result
-from ..events import count_file, setup_kernels
 from ..exceptions import ConfigError
 from ..setup import Pattern, Setup, paper_setup
 from .dvs import DvsCamera, DvsParams
@@ -572,7 +572,7 @@ def calibrate_from_recording(setup: Setup, events_path: str | os.PathLike, truth
         covers fewer than 10 windows.
     """
     W = int(round(setup.control.dt * 1e6))
-    res = count_file(events_path, setup_kernels(setup), W)
+    res = events.count_file(events_path, events.setup_kernels(setup), W)
     if res.t0_us is None:
         raise ConfigError(f"the recording {os.fspath(events_path)!r} holds no events")
     n = len(res.net)

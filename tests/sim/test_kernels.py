@@ -1,10 +1,13 @@
-"""The compiled DVS window against the kernel it replaced (kept here as the oracle), bit for bit."""
+"""The simulator's compiled kernels (C): the DVS window bit for bit against an earlier numba kernel (kept here
+as the oracle), the plant against plain Python, the portable build against the native one, and the argument checks."""
+
+import ctypes
 
 import numba
 import numpy as np
 import pytest
 
-from ebvs_cert.sim.dvs_kernel import column_grid, flag_buffer, window_events
+from ebvs_cert.sim.kernels import column_grid, flag_buffer, window_events
 
 
 @numba.njit
@@ -251,3 +254,147 @@ def test_column_grid_is_numpys_arithmetic():
     assert (lo, hi) == (shift.min(), shift.max())
     x[3] = np.nan
     assert all(np.isnan(column_grid(x, g, u_cols, u)))
+
+
+def _rk4_python(x, v, u, t0, dt, nsub, pf, pb, beta):
+    """The plant's RK4 window in plain Python floats: the arithmetic the C kernel must round alike."""
+    import math
+
+    def accel(vs):
+        sw = 0.5 * (1.0 + math.tanh(beta * vs))
+        p1 = sw * pf[0] + (1 - sw) * pb[0]
+        p2 = sw * pf[1] + (1 - sw) * pb[1]
+        p3 = sw * pf[2] + (1 - sw) * pb[2]
+        return -p1 * vs + p2 * u - p3
+
+    h = dt / nsub
+    ts, xs, vs = [t0], [x], [v]
+    for k in range(nsub):
+        v1 = v
+        a1 = accel(v1)
+        v2 = v + 0.5 * h * a1
+        a2 = accel(v2)
+        v3 = v + 0.5 * h * a2
+        a3 = accel(v3)
+        v4 = v + h * a3
+        a4 = accel(v4)
+        x += h / 6 * (v1 + 2 * v2 + 2 * v3 + v4)
+        v += h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+        ts.append(t0 + (k + 1) * h)
+        xs.append(x)
+        vs.append(v)
+    return ts, xs, vs
+
+
+@pytest.mark.parametrize("beta", [0.0, 50.0, 5000.0])
+def test_rk4_window_is_the_python_arithmetic(beta):
+    """The compiled plant window, bound or not, rounds every step as plain Python does (switch included)."""
+    from ebvs_cert.sim.kernels import bind_plant, rk4_window
+
+    rng = np.random.default_rng(int(beta))
+    pf = np.array([3.1, 2.2, 0.4])
+    pb = np.array([2.7, 2.5, -0.6])
+    nsub = 10
+    bt, bx, bv = (np.empty(nsub + 1) for _ in range(3))
+    plant = bind_plant(nsub, pf, pb, beta, bt, bx, bv)
+    for _ in range(30):
+        x, v, u = rng.normal(0, 0.1), rng.normal(0, 0.02), rng.normal(0, 0.5)  # through v = 0 often
+        want = _rk4_python(x, v, u, 0.125, 0.005, nsub, pf, pb, beta)
+        assert rk4_window(x, v, u, 0.125, 0.005, nsub, pf, pb, beta, bt, bx, bv) == (want[1][-1], want[2][-1])
+        assert [bt.tolist(), bx.tolist(), bv.tolist()] == [list(w) for w in want]
+        assert plant(x, v, u, 0.125, 0.005) == (want[1][-1], want[2][-1])
+
+
+def test_portable_build_is_bit_identical_to_the_native_one():
+    """The build for this processor's vectors and the portable one give the same events, references and plant."""
+    from ebvs_cert.codegen import compile_source
+    from ebvs_cert.sim import kernels
+
+    native = kernels._lib()
+    portable = kernels._load(str(compile_source(kernels._SOURCE, kernels.PORTABLE_FLAGS)))
+    cfg = CASES["defaults"]
+    rng = np.random.default_rng(5)
+    C = 0.05
+    a = _Pixels(rng, 43, 9, C, cfg["mismatch"], 1 << 14)  # 43 columns: vectors of eight and a remainder
+    b = a.copy()
+    nz = (np.sort(rng.uniform(0, 0.5, 40)), rng.integers(0, 43 * 9, 40), rng.choice(np.array([-1, 1], np.int8), 40))
+    pos_a, pos_b = np.zeros(1, np.int64), np.zeros(1, np.int64)
+    wa = kernels.bind_window(a.ref, a.c_on, a.c_off, a.t_last, 5e-4, 0.1 * C, *a.ev, True, a.flags, *nz, pos_a)
+    wb = kernels.bind_window(b.ref, b.c_on, b.c_off, b.t_last, 5e-4, 0.1 * C, *b.ev, True, b.flags, *nz, pos_b)
+    wa._fn, wb._fn = native.ebvs_window_events, portable.ebvs_window_events
+    for w in range(50):
+        times = w * 0.005 + np.linspace(0, 0.005, 11)
+        L = _levels(rng, 10, 43, C, True)
+        got, want = wa(L, times), wb(L, times)
+        assert got == want
+        n = got[0] + got[1]
+        assert all(np.array_equal(x[:n], y[:n]) for x, y in zip(a.ev, b.ev))
+    np.testing.assert_array_equal(a.ref, b.ref)
+    np.testing.assert_array_equal(a.t_last, b.t_last)
+    pf, pb = np.array([3.1, 2.2, 0.4]), np.array([2.7, 2.5, -0.6])
+    outs = []
+    for lib in (native, portable):
+        bt, bx, bv = (np.empty(11) for _ in range(3))
+        end = (ctypes.c_double * 2)()
+        lib.ebvs_rk4_window(0.01, 0.002, 0.3, 0.0, 0.005, 10, pf.ctypes.data, pb.ctypes.data, 500.0,
+                            bt.ctypes.data, bx.ctypes.data, bv.ctypes.data, end)
+        outs.append((tuple(end), bt.tolist(), bx.tolist(), bv.tolist()))
+    assert outs[0] == outs[1]
+
+
+def test_kernels_refuse_bad_arrays():
+    """Wrong dtypes, layouts and lengths are refused in Python, before any address reaches C."""
+    from ebvs_cert.sim.kernels import bind_window, rk4_window
+
+    rng = np.random.default_rng(0)
+    px = _Pixels(rng, 8, 4, 0.05, 0.1, 64)
+    nz = (np.empty(0), np.empty(0, np.int64), np.empty(0, np.int8))
+    pos = np.zeros(1, np.int64)
+    args = [px.ref, px.c_on, px.c_off, px.t_last, 0.0, 0.0, *px.ev, True, px.flags, *nz, pos]
+    w = bind_window(*args)
+    times = np.linspace(0, 1e-3, 3)
+    with pytest.raises(TypeError, match="float64"):
+        w(np.zeros((3, 8), np.float32), times)
+    with pytest.raises(ValueError, match="C-contiguous"):
+        w(np.zeros((8, 3)).T, times)
+    with pytest.raises(ValueError, match="rows"):
+        w(np.zeros((4, 8)), times)
+    with pytest.raises(ValueError, match="whole rows"):
+        w(np.zeros((3, 5)), times)
+    with pytest.raises(ValueError, match="2-D"):
+        w(np.zeros(3), times)
+    bad = list(args)
+    bad[1] = px.c_on[:-1].copy()
+    with pytest.raises(ValueError, match="c_on has 31 elements"):
+        bind_window(*bad)
+    bad = list(args)
+    bad[7] = px.ev[1].astype(np.int32)
+    with pytest.raises(TypeError, match="ev_pix"):
+        bind_window(*bad)
+    bad = list(args)
+    bad[10] = np.zeros(8, np.uint8)
+    with pytest.raises(ValueError, match="flags"):
+        bind_window(*bad)
+    ro = px.ref.copy()
+    ro.flags.writeable = False
+    with pytest.raises(ValueError, match="writable"):
+        bind_window(ro, *args[1:])
+    buf = np.empty(11)
+    pf = np.zeros(3)
+    with pytest.raises(ValueError, match="out_x has 11 elements, expected 6"):
+        rk4_window(0.0, 0.0, 0.0, 0.0, 0.005, 5, pf, pf, 1.0, np.empty(6), buf, np.empty(6))
+    with pytest.raises(ValueError, match="nsub"):
+        rk4_window(0.0, 0.0, 0.0, 0.0, 0.005, 0, pf, pf, 1.0, buf, buf, buf)
+    with pytest.raises(TypeError, match="pf"):
+        rk4_window(0.0, 0.0, 0.0, 0.0, 0.005, 10, [0.0, 0.0, 0.0], pf, 1.0, buf, buf, buf)
+
+
+def test_a_simulation_loads_no_jit_or_symbolic_stack(two_fresh_processes):
+    """A simulation's process imports neither numba nor scipy (nor, the second time, sympy or CasADi)."""
+    code = ("import sys\n"
+            "from ebvs_cert.sim.closed_loop import SimConfig, simulate\n"
+            "r = simulate(cfg=SimConfig(duration=0.3))\n"
+            "print(*[m in sys.modules for m in ('numba', 'scipy', 'sympy', 'casadi')], r.x[-1].hex())")
+    first, second = two_fresh_processes(code)
+    assert first[:2] == ["False", "False"]
+    assert second == ["False"] * 4 + [first[-1]]
