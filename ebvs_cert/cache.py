@@ -7,7 +7,7 @@ code lambdify wrote for a profile), keyed by a SHA-256 of everything they depend
 given, the versions of numpy, sympy and CasADi, and the source of the package (a change of code
 is a new key). A file that cannot be read is recomputed; ``EBVS_CERT_NO_RESULT_CACHE=1`` turns
 the result cache off. Like numba's cache beside the package, the folder holds code that is run
-(compiled laws, a profile's numpy code): trust it as much as the installation, and do not share
+(compiled laws and the package's kernels, a profile's numpy code): trust it as much as the installation, and do not share
 it with users who may write into it.
 
 Examples

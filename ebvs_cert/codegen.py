@@ -23,13 +23,9 @@ CasADi.
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import os
-import shutil
-import subprocess
 import tempfile
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +33,7 @@ import numpy as np
 
 from . import model as model_pkg
 from .cache import cache_dir, cached_result
+from .ckernels import compile_c, compiler_id, find_compiler
 from .exceptions import CodegenError
 from .model.loop import PARAM_NAMES, law_parameters
 from .setup import Setup, paper_setup
@@ -52,8 +49,6 @@ __all__ = [
     "load",
     "cache_dir",
     "compiler_id",
-    "compile_source",
-    "cpu_id",
 ]
 
 #: Compiler flags of the shared library (no ``main``).
@@ -200,137 +195,15 @@ def generate(out_dir: str | Path, setup: Setup | None = None, parametric: bool =
                          {} if parametric else law_parameters(setup), parametric)
 
 
-def find_compiler() -> str:
-    """Path of the C compiler ($CC, then cc, gcc, clang).
-
-    Returns
-    -------
-    str
-        The compiler's full path.
-
-    Raises
-    ------
-    CodegenError
-        If none is found.
-    """
-    for cand in (os.environ.get("CC"), "cc", "gcc", "clang"):
-        found = shutil.which(cand) if cand else None
-        if found:
-            return found
-    raise CodegenError(
-        "no C compiler found (looked for $CC, cc, gcc, clang); install one "
-        "(e.g. 'apt-get install gcc') or set CC"
-    )
-
-
-@lru_cache(maxsize=8)
-def compiler_id(compiler: str) -> str:
-    """The compiler's own account of itself: the first line of ``compiler --version``.
-
-    Parameters
-    ----------
-    compiler : str
-        Path of the compiler.
-
-    Returns
-    -------
-    str
-        That line, or an empty string where the compiler gives none.
-    """
-    try:
-        proc = subprocess.run([compiler, "--version"], capture_output=True, text=True, timeout=60)
-    except (OSError, subprocess.TimeoutExpired):
-        return ""
-    return (proc.stdout.splitlines() or [""])[0]
-
-
-def _build_key(source: bytes, compiler: str, flags: tuple[str, ...], tag: str) -> str:
-    h = hashlib.sha256()
-    for part in (source, tag.encode(), compiler.encode(), compiler_id(compiler).encode(), " ".join(flags).encode()):
-        h.update(part)
-        h.update(b"\0")
-    return h.hexdigest()[:24]
-
-
 def _casadi_tag() -> str:
     import casadi as ca
 
     return "casadi " + str(getattr(ca, "__version__", "unknown"))  # casadi's stubs do not declare it
 
 
-def _compile(src: Path, flags: tuple[str, ...], suffix: str, libs: tuple[str, ...] = ("-lm",), tag: str | None = None) -> Path:
-    cc = find_compiler()
-    key = _build_key(src.read_bytes(), cc, flags, _casadi_tag() if tag is None else tag)
-    target = cache_dir() / f"{src.stem}-{key}{suffix}"
-    if target.exists():
-        return target
-    tmp = target.with_suffix(target.suffix + f".tmp{os.getpid()}")
-    cmd = [cc, *flags, str(src), *libs, "-o", str(tmp)]
-    try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        raise CodegenError(f"could not run the C compiler {cc}: {exc}") from exc
-    if proc.returncode != 0:
-        tmp.unlink(missing_ok=True)
-        raise CodegenError(f"C compiler failed (exit {proc.returncode}): {' '.join(cmd)}\n{proc.stderr}")
-    os.replace(tmp, target)  # atomic: concurrent builds never see a half-written file
-    return target
-
-
-@lru_cache(maxsize=1)
-def cpu_id() -> str:
-    """The processor's identity, for builds that target it (``-march=native``).
-
-    Returns
-    -------
-    str
-        On Linux the model name and feature flags of ``/proc/cpuinfo``'s first processor;
-        elsewhere the platform's machine and processor names.
-    """
-    import platform
-
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as fh:
-            keep = []
-            for line in fh:
-                if not line.strip():
-                    break  # the first processor's block only
-                if line.split(":")[0].strip() in ("vendor_id", "model name", "flags", "Features", "CPU part"):
-                    keep.append(line.strip())
-        if keep:
-            return "\n".join(keep)
-    except OSError:
-        pass
-    return f"{platform.machine()} {platform.processor()}"
-
-
-def compile_source(src: str | Path, flags: tuple[str, ...], tag: str = "") -> Path:
-    """Shared library (or program) of a C source of ours, cached by its hash, the compiler and flags.
-
-    The package's own C kernels (the simulator's, :mod:`ebvs_cert.sim.kernels`) are built
-    with this; nothing of CasADi enters them or their key.
-
-    Parameters
-    ----------
-    src : str or Path
-        The C source.
-    flags : tuple of str
-        Compiler flags (``-shared -fPIC`` for a library).
-    tag : str
-        Whatever else the build depends on, made part of its key (for ``-march=native``:
-        :func:`cpu_id`, so a cache folder shared by different machines keeps one build each).
-
-    Returns
-    -------
-    Path
-        The build in :func:`cache_dir` (``.so`` when ``-shared`` is among the flags).
-
-    Raises
-    ------
-    CodegenError
-        If no compiler is found or it fails.
-    """
-    return _compile(Path(src), tuple(flags), ".so" if "-shared" in flags else "", tag=tag)
+def _compile(src: Path, flags: tuple[str, ...], suffix: str) -> Path:
+    """A build of generated code: keyed also by the CasADi version that generated it."""
+    return compile_c(src, flags, suffix, tag=_casadi_tag())
 
 
 def compile_shared(gen: GeneratedCode) -> Path:

@@ -21,6 +21,7 @@ LAYERS = {
     "lazy": 0,
     "executor": 0,
     "cache": 0,
+    "ckernels": 0,
     "setup": 1,
     "model": 2,
     "certify": 3,

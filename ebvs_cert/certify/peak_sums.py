@@ -6,97 +6,48 @@ evaluates it for every step k of the period and every row c of C, one period of 
 a time through the lifted monodromy, and stops when a proved bound on the rest is small
 (used by :func:`ebvs_cert.certify.loop_models.discrete_peak_gain`).
 
-The steps are independent: the compiled kernels release the GIL and the steps are shared out
-among threads, one per available core (a serial compile: numba's parallel target would take
-three times as long to compile on a fresh machine for the same speed-up).
+The steps are independent: the compiled kernels (C, :file:`kernels.c`; a ctypes call releases
+the GIL) are shared out among threads, one per available core.
 """
 
 from __future__ import annotations
 
-import math
 from concurrent.futures import ThreadPoolExecutor
 
-import numba
 import numpy as np
 
+from ..ckernels import address
 from ..executor import default_workers
+from .kernels import library
 
 __all__ = ["peak_sums"]
 
 
-@numba.njit(cache=True, nogil=True)
-def _responses(A, B):  # pragma: no cover - compiled
+def _responses(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     """G[k, j]: the response at step k to the input of step k - N + j (the last period before k)."""
     N, n, _ = A.shape
     p = B.shape[2]
-    G = np.zeros((N, N, n, p))
-    Phi = np.eye(n)
-    for s in range(N):
-        j = (N - 1 - s) % N
-        G[0, N - 1 - s] = Phi @ B[j]
-        Phi = Phi @ A[j]
-    for k in range(1, N):
-        for j in range(N - 1):
-            G[k, j] = A[k - 1] @ G[k - 1, j + 1]
-        G[k, N - 1] = B[k - 1]
+    G = np.empty((N, N, n, p))
+    work = np.empty(3 * n * n)
+    library().ebvs_responses(address(A, "A", np.float64, N * n * n), address(B, "B", np.float64, N * n * p), N, n, p,
+                             int(G.ctypes.data), int(work.ctypes.data))
     return G
 
 
-@numba.njit(cache=True, nogil=True)
-def _peak_rows(A, G, d, C, tail_tol, max_periods, k0, k1):  # pragma: no cover - compiled
+def _peak_rows(A: np.ndarray, G: np.ndarray, d: np.ndarray, C: np.ndarray, tail_tol: float, max_periods: int,
+               k0: int, k1: int) -> tuple[np.ndarray, np.ndarray, int]:
     """The sums, rest bounds and fewest periods of the steps k0 <= k < k1 (see :func:`peak_sums`)."""
     N, n, _ = A.shape
     p = G.shape[3]
     D = C.shape[0]
     total = np.zeros((k1 - k0, D))
     tail = np.zeros((k1 - k0, D))
-    periods = max_periods
-    dw = np.empty(N * p)
-    for j in range(N):
-        dw[j * p:(j + 1) * p] = d
-    for k in range(k0, k1):
-        i = k - k0
-        M = np.eye(n)  # Phi(k, k - N) = A_{k-1} ... A_{k-N}
-        for s in range(N):
-            M = A[(k + s) % N] @ M
-        Gk = np.empty((n, N * p))  # columns: the responses of one period's inputs
-        for j in range(N):
-            for q in range(p):
-                Gk[:, j * p + q] = G[k, j, :, q]
-        F = 0.0
-        for col in range(N * p):
-            F += math.sqrt(np.sum(Gk[:, col] ** 2)) * dw[col]
-        S, Mq, Q = 0.0, np.eye(n), 0
-        while Q < 100 * max_periods:
-            nq = math.sqrt(np.sum(Mq * Mq))
-            if nq <= 0.5 and Q > 0:
-                S = S / (1.0 - nq)
-                break
-            S += nq
-            Mq = Mq @ M
-            Q += 1
-        else:
-            S = math.inf
-        W = C.copy()
-        done = np.zeros(D, np.bool_)
-        it = 0
-        while True:
-            R = np.abs(W @ Gk) @ dw
-            it += 1
-            W = W @ M
-            all_done = True
-            for c in range(D):
-                if not done[c]:
-                    total[i, c] += R[c]
-                    tail[i, c] = F * math.sqrt(np.sum(W[c] ** 2)) * S
-                    if tail[i, c] <= tail_tol * total[i, c] or it >= max_periods:
-                        done[c] = True
-                        periods = min(periods, it)
-                    else:
-                        all_done = False
-            if all_done:
-                break
-    return total, tail, periods
+    work = np.empty(3 * n * n + (n + 1) * N * p + 2 * D * (n + 1))
+    periods = library().ebvs_peak_rows(
+        address(A, "A", np.float64, N * n * n), address(G, "G", np.float64, N * N * n * p),
+        address(d, "d", np.float64, p), address(C, "C", np.float64, D * n), N, n, p, D, float(tail_tol),
+        int(max_periods), int(k0), int(k1), int(total.ctypes.data), int(tail.ctypes.data), int(work.ctypes.data))
+    return total, tail, int(periods)
 
 
 def peak_sums(A: np.ndarray, B: np.ndarray, d: np.ndarray, C: np.ndarray, tail_tol: float, max_periods: int
@@ -133,6 +84,7 @@ def peak_sums(A: np.ndarray, B: np.ndarray, d: np.ndarray, C: np.ndarray, tail_t
     periods : int
         The fewest periods summed.
     """
+    A, B, d, C = (np.ascontiguousarray(x, dtype=float) for x in (A, B, d, C))
     N = A.shape[0]
     G = _responses(A, B)
     parts = min(default_workers(), N)

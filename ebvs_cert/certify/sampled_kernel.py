@@ -3,13 +3,13 @@
 One call runs the N windows of one orbit period: window averages, the median of the
 last m, law (8) with its switched constants, the held command and the switched plant in
 closed form, with each window's Jacobians. It is the Python step of
-:mod:`ebvs_cert.certify.sampled` compiled with numba (tests check the two agree to
-rounding on every window); the Python step stays the readable reference.
+:mod:`ebvs_cert.certify.sampled` written in C (:file:`kernels.c`, loaded by :mod:`.kernels`;
+tests check the two agree to rounding on every window, and the C map bit for bit against
+the numba kernel it replaced); the Python step stays the readable reference.
 
-Law (8) appears here as its formula, the same as the Python step's
-:func:`ebvs_cert.model.loop.law_and_gradient` (a copy in this file: numba's on-disk cache
-would not see a change in another file); tests check both and their gradients against the
-symbolic :func:`~ebvs_cert.model.control_law.law_expression`.
+Law (8) appears in the C source as its formula, the same as the Python step's
+:func:`ebvs_cert.model.loop.law_and_gradient`; tests check both and their gradients against
+the symbolic :func:`~ebvs_cert.model.control_law.law_expression`.
 
 Flags per window (bits of ``flags``): :data:`TIE_Q`, :data:`TIE_L` (the median ties),
 :data:`HIGH_GAIN_ZONE`, :data:`SATURATED`, :data:`STUCK`, :data:`ZERO_VELOCITY`.
@@ -17,12 +17,15 @@ Flags per window (bits of ``flags``): :data:`TIE_Q`, :data:`TIE_L` (the median t
 
 from __future__ import annotations
 
-import math
+import ctypes
 
-import numba
 import numpy as np
 
-__all__ = ["period_map", "law_and_gradient", "TIE_Q", "TIE_L", "HIGH_GAIN_ZONE", "SATURATED", "STUCK",
+from ..ckernels import address
+from ..exceptions import ConfigError
+from .kernels import library
+
+__all__ = ["period_map", "law_and_gradient", "median_index", "MAX_MEDIAN", "TIE_Q", "TIE_L", "HIGH_GAIN_ZONE", "SATURATED", "STUCK",
            "ZERO_VELOCITY"]
 
 #: The median of the x xdot windows has a tie on the orbit.
@@ -39,101 +42,103 @@ STUCK = 16
 ZERO_VELOCITY = 32
 
 
-@numba.njit(cache=True)
-def law_and_gradient(t, xv, vh, p1, p2, p3, a, w, K):  # pragma: no cover - compiled
-    """Law (8): u and its partial derivatives in (xv_hat, v_hat, p1, p2, p3), as
-    :func:`ebvs_cert.model.loop.law_and_gradient`. Its own copy, not that function compiled:
-    numba's cache checks only this file, so a kernel calling a function of another file would
-    keep running the old code after that file changed."""
-    s, c = math.sin(w * t), math.cos(w * t)
-    num = p3 + a * w * p1 * c - a * w * w * s - K * (xv * vh - a ** 3 * w * w * s * c * c)
-    u = num / p2
-    return u, -K * vh / p2, -K * xv / p2, a * w * c / p2, -u / p2, 1.0 / p2
+#: The longest median the compiled map takes.
+MAX_MEDIAN = 63
+
+_F8 = np.float64
 
 
-@numba.njit(cache=True, inline="always")
-def _median_index(w, m, tie_tol):  # pragma: no cover - compiled
-    """Index of the median of w[:m] in a stable sort, and whether two sorted values tie."""
-    order = np.argsort(w[:m], kind="mergesort")
-    scale = 1e-12
-    for j in range(m):
-        scale = max(scale, abs(w[j]))
-    tie = False
-    for j in range(m - 1):
-        if w[order[j + 1]] - w[order[j]] <= tie_tol * scale:
-            tie = True
-    return order[m // 2], tie
+def law_and_gradient(t: float, xv: float, vh: float, p1: float, p2: float, p3: float, a: float, w: float,
+                     K: float) -> tuple[float, float, float, float, float, float]:
+    """Law (8) as the compiled map evaluates it: u and its partial derivatives in
+    (xv_hat, v_hat, p1, p2, p3), as :func:`ebvs_cert.model.loop.law_and_gradient`.
+
+    Parameters
+    ----------
+    t, xv, vh : float
+        Time [s] and the two estimates.
+    p1, p2, p3, a, w, K : float
+        The law's constants, the orbit's amplitude and frequency and the gain.
+
+    Returns
+    -------
+    tuple of float
+        (u, du/dxv_hat, du/dv_hat, du/dp1, du/dp2, du/dp3).
+    """
+    g = (ctypes.c_double * 6)()
+    library().ebvs_law_and_gradient(t, xv, vh, p1, p2, p3, a, w, K, g)
+    return g[0], g[1], g[2], g[3], g[4], g[5]
 
 
-@numba.njit(cache=True, inline="always")
-def _mode_flow(x0, v0, u, h, p1, p2, p3, J):  # pragma: no cover - compiled
-    c = (p2 * u - p3) / p1
-    e = math.exp(-p1 * h)
-    x1 = x0 + c * h + (v0 - c) * (1.0 - e) / p1
-    v1 = c + (v0 - c) * e
-    dc_du = p2 / p1
-    J[0, 0], J[0, 1], J[0, 2] = 1.0, (1.0 - e) / p1, dc_du * (h - (1.0 - e) / p1)
-    J[1, 0], J[1, 1], J[1, 2] = 0.0, e, dc_du * (1.0 - e)
-    return x1, v1
+def median_index(w: np.ndarray, m: int, tie_tol: float) -> tuple[int, bool]:
+    """The median's selection as the compiled map makes it: the index of the median of w[:m]
+    in a stable sort (NaN last, as numpy's), and whether two sorted values tie.
+
+    Parameters
+    ----------
+    w : numpy.ndarray
+        The window values (float64; only the first m count).
+    m : int
+        The median's length (1 to :data:`MAX_MEDIAN`).
+    tie_tol : float
+        Relative closeness that counts as a tie.
+
+    Returns
+    -------
+    index : int
+    tie : bool
+    """
+    if not 1 <= m <= min(MAX_MEDIAN, w.size):
+        raise ConfigError(f"the median length must be 1..{min(MAX_MEDIAN, w.size)}, got {m}")
+    tie = ctypes.c_int64()
+    i = library().ebvs_median_index(address(w, "w", _F8), m, tie_tol, ctypes.byref(tie))
+    return int(i), bool(tie.value)
 
 
-@numba.njit(cache=True, inline="always")
-def _window_flow(x0, v0, u, h, pf, pb, J):  # pragma: no cover - compiled
-    """WindowFlow.__call__: end state, Jacobian J (2, 3) in (x0, v0, u), stuck flag."""
-    fwd = v0 > 0
-    p = pf if fwd else pb
-    q = pb if fwd else pf
-    c = (p[1] * u - p[2]) / p[0]
-    if (c > 0) == fwd or c == 0.0:
-        x1, v1 = _mode_flow(x0, v0, u, h, p[0], p[1], p[2], J)
-        return x1, v1, False
-    ratio = -c / (v0 - c)
-    tau = -math.log(ratio) / p[0]
-    if tau >= h:
-        x1, v1 = _mode_flow(x0, v0, u, h, p[0], p[1], p[2], J)
-        return x1, v1, False
-    p1 = p[0]
-    dc_du = p[1] / p1
-    dtau0, dtau1, dtau2 = 0.0, 1.0 / (p1 * (v0 - c)), -dc_du * v0 / (p1 * c * (v0 - c))
-    xc = x0 + c * tau + v0 / p1
-    dxc0 = 1.0 + c * dtau0
-    dxc1 = 1.0 / p1 + c * dtau1
-    dxc2 = dc_du * tau + c * dtau2
-    cq = (q[1] * u - q[2]) / q[0]
-    if (cq > 0) == fwd or cq == 0.0:
-        J[0, 0], J[0, 1], J[0, 2] = dxc0, dxc1, dxc2
-        J[1, 0], J[1, 1], J[1, 2] = 0.0, 0.0, 0.0
-        return xc, 0.0, True
-    r = h - tau
-    J2 = np.empty((2, 3))
-    x1, v1 = _mode_flow(xc, 0.0, u, r, q[0], q[1], q[2], J2)
-    acc2 = q[1] * u - q[2]
-    f0, f1 = v1, -q[0] * v1 + acc2
-    dxc = (dxc0, dxc1, dxc2)
-    dtau = (dtau0, dtau1, dtau2)
-    for i in range(3):
-        J[0, i] = J2[0, 0] * dxc[i] - f0 * dtau[i]
-        J[1, i] = J2[1, 0] * dxc[i] - f1 * dtau[i]
-    J[0, 2] += J2[0, 2]
-    J[1, 2] += J2[1, 2]
-    return x1, v1, False
-
-
-@numba.njit(cache=True)
-def period_map(phase, z0, steps, dt, m, pf, pb, a, w, K, beta, on_reference, sharp, u_max,
-               tie_tol, high_gain, lf, lb):  # pragma: no cover - compiled
-    """Run ``steps`` windows from z0 at t_k = phase + k dt.
+def period_map(phase: float, z0: np.ndarray, steps: int, dt: float, m: int, pf: np.ndarray, pb: np.ndarray,
+               a: float, w: float, K: float, beta: float, on_reference: bool, sharp: bool, u_max: float,
+               tie_tol: float, high_gain: float, lf: np.ndarray, lb: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Run ``steps`` windows from z0 at t_k = phase + k dt (compiled C).
 
     The car follows the plant (pf, pb: (p1, p2, p3) forward and backward); law (8) is built on
     (lf, lb) and ``beta`` (the plant's own constants, or a model of them: a plant-parameter error).
 
-    Returns (z_end, zs (N, n), A (N, n, n), B (N, n, 2), u (N,), flags (N,), sel (N, 2): the
-    windows the medians selected, 0 the newest; du (N, n) and dud (N, 2): the command's gradients
-    in the state and in the errors of (xv_hat, v_hat)); ``u_max``
-    <= 0 means no limit, ``on_reference`` switches the law on cos(omega t) (else on v_hat),
-    ``sharp`` switches by sign (else the tanh blend).
+    Parameters
+    ----------
+    phase : float
+        The grid's offset [s].
+    z0 : numpy.ndarray
+        (m + 2,) the state at t_0.
+    steps, dt, m : int, float, int
+        Windows to run, their length [s] and the median's length.
+    pf, pb, lf, lb : numpy.ndarray
+        The plant's and the law's (p1, p2, p3), forward and backward.
+    a, w, K, beta : float
+        The orbit's amplitude and frequency, the gain and the switch's sharpness.
+    on_reference, sharp : bool
+        Switch the law on cos(omega t) (else on v_hat); by sign (else the tanh blend).
+    u_max : float
+        The command's limit (<= 0: none).
+    tie_tol, high_gain : float
+        Relative closeness that counts as a tie; the |beta v_hat| of the high-gain zone.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        (z_end, zs (N, n), A (N, n, n), B (N, n, 2), u (N,), flags (N,), sel (N, 2): the windows
+        the medians selected, 0 the newest; du (N, n) and dud (N, 2): the command's gradients in
+        the state and in the errors of (xv_hat, v_hat)). Where a window starts at zero velocity
+        the map stops there (its flag :data:`ZERO_VELOCITY`; the later rows are not filled).
     """
+    if not 1 <= m <= MAX_MEDIAN:
+        raise ConfigError(f"the median length must be 1..{MAX_MEDIAN}, got {m}")
     n = m + 2
+    steps = int(steps)
+    z0 = np.ascontiguousarray(z0, dtype=float)
+    consts = [np.ascontiguousarray(v, dtype=float) for v in (pf, pb, lf, lb)]
+    for name, v in zip(("pf", "pb", "lf", "lb"), consts):
+        address(v, name, _F8, 3)
+    z_end = np.empty(n)
     zs = np.empty((steps, n))
     As = np.zeros((steps, n, n))
     Bs = np.zeros((steps, n, 2))
@@ -142,76 +147,11 @@ def period_map(phase, z0, steps, dt, m, pf, pb, a, w, K, beta, on_reference, sha
     sel = np.zeros((steps, 2), np.int64)
     dus = np.zeros((steps, n))
     duds = np.zeros((steps, 2))
-    z = z0.copy()
-    xs = np.empty(m + 1)
-    q = np.empty(m)
-    ell = np.empty(m)
-    J = np.empty((2, 3))
-    du = np.empty(n)
-    for k in range(steps):
-        t = phase + k * dt
-        zs[k] = z
-        xs[0] = z[0]
-        for j in range(1, m + 1):
-            xs[j] = z[1 + j]
-        for j in range(m):
-            q[j] = (xs[j] * xs[j] - xs[j + 1] * xs[j + 1]) / (2 * dt)
-            ell[j] = (xs[j] - xs[j + 1]) / dt
-        iq, tq = _median_index(q, m, tie_tol)
-        il, tl = _median_index(ell, m, tie_tol)
-        sel[k, 0], sel[k, 1] = iq, il
-        fl = (TIE_Q if tq else 0) | (TIE_L if tl else 0)
-        vh = ell[il]
-        sw = math.cos(w * t) if on_reference else vh
-        if sharp:
-            s, ds = (1.0 if sw > 0 else 0.0), 0.0
-        else:
-            th = math.tanh(beta * sw)
-            s, ds = 0.5 * (1.0 + th), 0.5 * beta * (1.0 - th * th)
-        p1 = s * lf[0] + (1 - s) * lb[0]
-        p2 = s * lf[1] + (1 - s) * lb[1]
-        p3 = s * lf[2] + (1 - s) * lb[2]
-        u, g0, g1, g2, g3, g4 = law_and_gradient(t, q[iq], vh, p1, p2, p3, a, w, K)
-        if ds != 0.0 and not on_reference:
-            g1 += ds * (g2 * (lf[0] - lb[0]) + g3 * (lf[1] - lb[1]) + g4 * (lf[2] - lb[2]))
-        if not sharp and not on_reference and abs(beta * vh) < high_gain:
-            fl |= HIGH_GAIN_ZONE
-        du[:] = 0.0
-        pos_q0 = 0 if iq == 0 else 1 + iq
-        pos_l0 = 0 if il == 0 else 1 + il
-        du[pos_q0] += g0 * xs[iq] / dt
-        du[1 + iq + 1] -= g0 * xs[iq + 1] / dt
-        du[pos_l0] += g1 / dt
-        du[1 + il + 1] -= g1 / dt
-        d0, d1 = g0, g1
-        if u_max > 0 and abs(u) > u_max:
-            u = math.copysign(u_max, u)
-            du[:] = 0.0
-            d0 = d1 = 0.0
-            fl |= SATURATED
-        dus[k] = du
-        duds[k, 0], duds[k, 1] = d0, d1
-        if z[1] == 0.0:
-            flags[k] = fl | ZERO_VELOCITY
-            return z, zs, As, Bs, us, flags, sel, dus, duds
-        x1, v1, stuck = _window_flow(z[0], z[1], u, dt, pf, pb, J)
-        if stuck:
-            fl |= STUCK
-        for i in range(2):
-            As[k, i, 0] += J[i, 0]
-            As[k, i, 1] += J[i, 1]
-            for j in range(n):
-                As[k, i, j] += J[i, 2] * du[j]
-            Bs[k, i, 0] = J[i, 2] * d0
-            Bs[k, i, 1] = J[i, 2] * d1
-        As[k, 2, 0] = 1.0
-        for j in range(3, n):
-            As[k, j, j - 1] = 1.0
-        znew = np.empty(n)
-        znew[0], znew[1], znew[2] = x1, v1, z[0]
-        for j in range(3, n):
-            znew[j] = z[j - 1]
-        z = znew
-        us[k] = u
-        flags[k] = fl
-    return z, zs, As, Bs, us, flags, sel, dus, duds
+    cpf, cpb, clf, clb = (int(v.ctypes.data) for v in consts)
+    library().ebvs_period_map(
+        float(phase), address(z0, "z0", _F8, n), steps, float(dt), int(m), cpf, cpb, float(a), float(w), float(K),
+        float(beta), int(bool(on_reference)), int(bool(sharp)), float(u_max), float(tie_tol), float(high_gain), clf,
+        clb, int(z_end.ctypes.data), int(zs.ctypes.data), int(As.ctypes.data), int(Bs.ctypes.data),
+        int(us.ctypes.data), int(flags.ctypes.data), int(sel.ctypes.data), int(dus.ctypes.data),
+        int(duds.ctypes.data))
+    return z_end, zs, As, Bs, us, flags, sel, dus, duds

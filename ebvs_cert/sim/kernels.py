@@ -6,13 +6,10 @@ one window of every DVS pixel with the shot noise in it (:func:`window_events`, 
 (:func:`rk4_window`). They take and fill preallocated arrays, so a window costs no allocation.
 
 The C source is built on first use with the C compiler the law (8) is built with
-(:func:`ebvs_cert.codegen.compile_source`, cached by the source's hash, the compiler, its
-flags and the processor) and loaded in a few milliseconds, so a simulation imports no JIT
-compiler. It is built for the machine's own instruction set (``-march=native``, falling
-back to a portable build) and without contraction of products and sums
-(``-ffp-contract=off``): each operation is rounded as written, whatever the vector width,
-and the tests check the results bit for bit against the same arithmetic in Python and in
-numba.
+(:func:`ebvs_cert.ckernels.build_kernels`: for this processor, cached) and loaded in a few
+milliseconds, so a simulation imports no JIT compiler. Each operation is rounded as written,
+whatever the vector width, and the tests check the results bit for bit against the same
+arithmetic in Python and in numba, and the portable build against the native one.
 
 Every public function checks the dtype, the contiguity and the lengths of the arrays it is
 given before it passes their addresses to C: a wrong argument raises ``TypeError`` or
@@ -28,74 +25,34 @@ from typing import Any
 
 import numpy as np
 
-from ..codegen import compile_source, cpu_id
-from ..exceptions import CodegenError
+from ..ckernels import address, load_kernels
 
-__all__ = ["column_grid", "window_events", "bind_window", "rk4_window", "bind_plant", "flag_buffer", "library_path"]
+__all__ = ["column_grid", "window_events", "bind_window", "rk4_window", "bind_plant", "flag_buffer"]
 
 _SOURCE = Path(__file__).with_name("kernels.c")
-#: Compiler flags of the kernels' shared library where the machine's own instructions cannot be
-#: used: no fused multiply-add, so every result is rounded as written.
-PORTABLE_FLAGS = ("-O2", "-shared", "-fPIC", "-ffp-contract=off")
-#: The flags tried first: the same, for this processor's instruction set (its vector width),
-#: the build keyed by :func:`~ebvs_cert.codegen.cpu_id`.
-KERNEL_FLAGS = ("-O2", "-march=native", "-shared", "-fPIC", "-ffp-contract=off")
 
 _P = ctypes.c_void_p
 _F8 = np.dtype(np.float64)
 _L = ctypes.c_long
 _D = ctypes.c_double
+_SIGNATURES: dict[str, tuple[list[Any], Any]] = {
+    "ebvs_column_grid": ([_P, _L, _D, _P, _L, _P, _P], None),
+    "ebvs_window_events": ([_P, _P, _L, _P], None),
+    "ebvs_rk4_window": ([_D, _D, _D, _D, _D, _L, _P, _P, _D, _P, _P, _P, _P], None),
+}
 
 
-def library_path() -> Path:
-    """The kernels' shared library, compiled on first use (cached by the source's hash).
-
-    Returns
-    -------
-    Path
-        The ``.so`` in the package's cache folder.
-
-    Raises
-    ------
-    CodegenError
-        If no C compiler is found or it fails.
-    """
-    try:
-        return compile_source(_SOURCE, KERNEL_FLAGS, tag=cpu_id())
-    except CodegenError:  # a compiler that refuses -march=native: the portable build (same results, narrower vectors)
-        return compile_source(_SOURCE, PORTABLE_FLAGS)
+@lru_cache(maxsize=2)
+def _load(native: bool = True) -> Any:
+    """The kernels' library (built on first use: :func:`~ebvs_cert.ckernels.build_kernels`)."""
+    return load_kernels(_SOURCE, _SIGNATURES, native)
 
 
-@lru_cache(maxsize=4)
-def _load(path: str) -> Any:
-    """The kernels' library at ``path``, its functions typed."""
-    lib = ctypes.CDLL(path)
-    lib.ebvs_column_grid.argtypes = [_P, _L, _D, _P, _L, _P, _P]
-    lib.ebvs_column_grid.restype = None
-    lib.ebvs_window_events.argtypes = [_P, _P, _L, _P]
-    lib.ebvs_window_events.restype = None
-    lib.ebvs_rk4_window.argtypes = [_D, _D, _D, _D, _D, _L, _P, _P, _D, _P, _P, _P, _P]
-    lib.ebvs_rk4_window.restype = None
-    return lib
-
-
-@lru_cache(maxsize=1)
 def _lib() -> Any:
-    return _load(str(library_path()))
+    return _load(True)
 
 
-def _arr(a: Any, name: str, dtype: Any, n: int | None = None, writable: bool = False) -> int:
-    """Address of a C-contiguous array of ``dtype`` (of ``n`` elements when given), checked."""
-    if not isinstance(a, np.ndarray) or a.dtype != dtype:
-        raise TypeError(f"{name} must be a numpy array of {np.dtype(dtype).name}, not "
-                        f"{getattr(a, 'dtype', type(a).__name__)}")
-    if not a.flags.c_contiguous:
-        raise ValueError(f"{name} must be C-contiguous")
-    if writable and not a.flags.writeable:
-        raise ValueError(f"{name} must be writable")
-    if n is not None and a.size != n:
-        raise ValueError(f"{name} has {a.size} elements, expected {n}")
-    return int(a.ctypes.data)
+_arr = address
 
 
 def column_grid(x: np.ndarray, g: float, u_cols: np.ndarray, u: np.ndarray) -> tuple[float, float]:

@@ -307,11 +307,10 @@ def test_rk4_window_is_the_python_arithmetic(beta):
 
 def test_portable_build_is_bit_identical_to_the_native_one():
     """The build for this processor's vectors and the portable one give the same events, references and plant."""
-    from ebvs_cert.codegen import compile_source
     from ebvs_cert.sim import kernels
 
-    native = kernels._lib()
-    portable = kernels._load(str(compile_source(kernels._SOURCE, kernels.PORTABLE_FLAGS)))
+    native, portable = kernels._load(True), kernels._load(False)
+    assert native._name != portable._name  # two builds
     cfg = CASES["defaults"]
     rng = np.random.default_rng(5)
     C = 0.05
