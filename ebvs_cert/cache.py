@@ -30,7 +30,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-__all__ = ["cache_dir", "cached_result", "code_hash"]
+__all__ = ["cache_dir", "cached_result", "code_hash", "source_files"]
 
 #: The package's top-level modules and these subpackages make the source a result depends on.
 SOURCES = ("sim", "model", "setup", "events")
@@ -60,7 +60,7 @@ def _version(name: str) -> str:
 
 @lru_cache(maxsize=1)
 def code_hash() -> str:
-    """SHA-256 of the package's top-level modules, of :data:`SOURCES` and of the :data:`LIBRARIES`' versions.
+    """SHA-256 of :func:`source_files` and of the :data:`LIBRARIES`' versions.
 
     Returns
     -------
@@ -68,10 +68,23 @@ def code_hash() -> str:
     """
     root = Path(__file__).resolve().parent
     h = hashlib.sha256(" ".join(f"{lib}={_version(lib)}" for lib in LIBRARIES).encode())
-    for path in [*sorted(root.glob("*.py")), *(p for sub in SOURCES for p in sorted((root / sub).glob("*.py")))]:
+    for path in source_files():
         h.update(str(path.relative_to(root)).encode())
         h.update(path.read_bytes())
     return h.hexdigest()
+
+
+def source_files() -> list[Path]:
+    """The files :func:`code_hash` reads: the top-level modules, and the Python and C sources of
+    :data:`SOURCES` (the simulator's C kernels make the calibrations it stores).
+
+    Returns
+    -------
+    list of Path
+    """
+    root = Path(__file__).resolve().parent
+    return [*sorted(root.glob("*.py")),
+            *(p for sub in SOURCES for pattern in ("*.py", "*.c") for p in sorted((root / sub).glob(pattern)))]
 
 
 def cached_result(kind: str, key: Any, compute: Callable[[], Any], root: str | os.PathLike | None = None,

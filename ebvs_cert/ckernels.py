@@ -119,6 +119,11 @@ def _build_key(source: bytes, compiler: str, flags: tuple[str, ...], tag: str) -
     return h.hexdigest()[:24]
 
 
+def _target(src: Path, cc: str, flags: tuple[str, ...], suffix: str, tag: str) -> Path:
+    """Where the build of ``src`` with these inputs lives in the cache."""
+    return cache_dir() / f"{src.stem}-{_build_key(src.read_bytes(), cc, tuple(flags), tag)}{suffix}"
+
+
 def compile_c(src: str | Path, flags: tuple[str, ...], suffix: str, tag: str = "",
               libs: tuple[str, ...] = ("-lm",)) -> Path:
     """A build of a C source, cached by its content, the compiler, the flags and ``tag``.
@@ -149,8 +154,7 @@ def compile_c(src: str | Path, flags: tuple[str, ...], suffix: str, tag: str = "
     """
     src = Path(src)
     cc = find_compiler()
-    key = _build_key(src.read_bytes(), cc, tuple(flags), tag)
-    target = cache_dir() / f"{src.stem}-{key}{suffix}"
+    target = _target(src, cc, flags, suffix, tag)
     if target.exists():
         return target
     tmp = target.with_suffix(target.suffix + f".tmp{os.getpid()}")
@@ -175,7 +179,9 @@ def build_kernels(src: str | Path, native: bool = True) -> Path:
         The C source (``sim/kernels.c``, ``certify/kernels.c``).
     native : bool
         Try the build for this processor first (:data:`NATIVE_FLAGS`, keyed by
-        :func:`cpu_id`); False: the portable build (:data:`PORTABLE_FLAGS`) only.
+        :func:`cpu_id`; where the compiler refuses them, a mark in the cache says so and the
+        portable build is used from then on); False: the portable build
+        (:data:`PORTABLE_FLAGS`) only.
 
     Returns
     -------
@@ -188,10 +194,16 @@ def build_kernels(src: str | Path, native: bool = True) -> Path:
         If no compiler is found or the portable build fails too.
     """
     if native:
-        try:
-            return compile_c(src, NATIVE_FLAGS, ".so", tag=cpu_id())
-        except CodegenError:  # a compiler that refuses -march=native: same results, narrower vectors
-            pass
+        # a compiler that refused the native flags is not asked again (the mark is keyed like a build)
+        refused = _target(Path(src), find_compiler(), NATIVE_FLAGS, ".refused", cpu_id())
+        if not refused.exists():
+            try:
+                return compile_c(src, NATIVE_FLAGS, ".so", tag=cpu_id())
+            except CodegenError:  # -march=native refused: the portable build, same results, narrower vectors
+                try:
+                    refused.touch()
+                except OSError:
+                    pass
     return compile_c(src, PORTABLE_FLAGS, ".so")
 
 

@@ -4,6 +4,7 @@ its inputs or its file change."""
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import pytest
 
@@ -72,8 +73,9 @@ def test_code_hash_covers_the_top_level_modules_and_the_libraries():
 
     from ebvs_cert import cache as cache_mod
 
-    src = inspect.getsource(cache_mod.code_hash)
-    assert "root.glob(\"*.py\")" in src and set(cache_mod.LIBRARIES) >= {"numpy", "sympy", "casadi"}
+    root = Path(inspect.getfile(cache_mod)).parent
+    files = set(cache_mod.source_files())
+    assert set(root.glob("*.py")) <= files and set(cache_mod.LIBRARIES) >= {"numpy", "sympy", "casadi"}
     assert all(v != "absent" for v in map(cache_mod._version, cache_mod.LIBRARIES))
 
 
@@ -106,3 +108,11 @@ def test_a_stored_result_of_the_wrong_shape_is_recomputed(cache):
         p.write_text('{"result": {"src": "x"}}')
     assert cached_result("shape", {"a": 1}, f, valid=is_pair) == [1.0, 2.0] and len(n) == 2
     assert cached_result("shape", {"a": 1}, f, valid=is_pair) == [1.0, 2.0] and len(n) == 2  # stored again
+
+
+def test_code_hash_reads_the_simulators_c_kernels():
+    """A change in the camera's C kernel (which makes the stored calibrations) is a change of the code."""
+    from ebvs_cert.cache import source_files
+
+    names = {p.relative_to(p.parents[1]).as_posix() for p in source_files()}
+    assert {"sim/kernels.c", "sim/kernels.py", "sim/dvs.py"} <= names

@@ -7,7 +7,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from ebvs_cert import codegen
+from ebvs_cert import ckernels, codegen
 from ebvs_cert.codegen import CodegenError, compile_shared, generate, load
 from ebvs_cert.model.control_law import casadi_law, law_parameters, numpy_law
 
@@ -119,7 +119,7 @@ def test_build_cache_by_content(paper, tmp_path, monkeypatch):
     def no_compiler(*a, **k):
         raise AssertionError("compiler must not run for a cached build")
 
-    monkeypatch.setattr(codegen.subprocess, "run", no_compiler)
+    monkeypatch.setattr(ckernels.subprocess, "run", no_compiler)
     gen2 = generate(tmp_path / "b", paper)  # same content, other file name and place
     assert compile_shared(gen2) == so1
     import dataclasses
@@ -139,7 +139,7 @@ def test_compiler_error_reported(tmp_path, paper):
 
 def test_no_compiler_clear_error(monkeypatch, tmp_path, paper):
     monkeypatch.delenv("CC", raising=False)
-    monkeypatch.setattr(codegen.shutil, "which", lambda name: None)
+    monkeypatch.setattr(ckernels.shutil, "which", lambda name: None)
     gen = generate(tmp_path, paper)
     with pytest.raises(CodegenError, match="no C compiler found"):
         compile_shared(gen)
