@@ -1,7 +1,7 @@
-"""The on-disk cache: compiled controllers and small computed results.
+"""The on-disk cache: compiled controllers and kernels, and small computed results.
 
 The folder is :func:`cache_dir` (``$EBVS_CERT_CACHE`` or ``~/.cache/ebvs_cert``). Besides the
-builds of :mod:`~ebvs_cert.codegen` it keeps small results as JSON (the open-loop calibration of
+builds of :mod:`~ebvs_cert.ckernels` (the generated law's, the package's C kernels) it keeps small results as JSON (the open-loop calibration of
 the estimator constants, Theorem 1's constants of a setup, the compiled law of a setup, the
 code lambdify wrote for a profile), keyed by a SHA-256 of everything they depend on: the inputs
 given, the versions of numpy, sympy and CasADi, and the source of the package (a change of code

@@ -4,25 +4,29 @@ Two kinds of C are built here: the generated law (8) (:mod:`ebvs_cert.codegen`) 
 package's own kernels, ``sim/kernels.c`` (the camera's window and the plant) and
 ``certify/kernels.c`` (the sampled loop's period map and worst-case sums). Every build is
 cached in :func:`~ebvs_cert.cache.cache_dir` under a key of its source, the compiler and its
-``--version``, the flags and whatever else it depends on; a build is written to a temporary
-name and renamed, so concurrent builds never see half a file.
+``--version``, the flags, the linked libraries, the machine and whatever else it depends on; a
+build is written under a name of its own and renamed when complete, so no process or thread
+loads half a file. Where the cache folder cannot be written, builds go to a temporary folder
+of the process.
 
 The kernels are built for the machine's own instruction set (``-march=native``, the key
 holding :func:`cpu_id`), falling back to a portable build, and without contraction of
 products and sums (``-ffp-contract=off``): every operation is rounded as written, whatever the
 vector width. They are loaded with ctypes (a call releases the GIL); :func:`address` checks
-each array before its address is passed, so a wrong argument raises in Python and never
-reaches C.
+each array's type, dtype, alignment, contiguity and size before its address is passed. A
+damaged build in the cache is built again.
 """
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import hashlib
 import os
 import platform
 import shutil
 import subprocess
+import tempfile
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -32,7 +36,7 @@ import numpy as np
 from .cache import cache_dir
 from .exceptions import CodegenError
 
-__all__ = ["find_compiler", "compiler_id", "cpu_id", "compile_c", "build_kernels", "load_kernels", "address",
+__all__ = ["find_compiler", "compiler_id", "cpu_id", "compile_c", "build_dir", "build_kernels", "load_kernels", "address",
            "PORTABLE_FLAGS", "NATIVE_FLAGS"]
 
 #: The kernels' flags where the machine's own instructions cannot be used: no fused
@@ -111,17 +115,45 @@ def cpu_id() -> str:
     return f"{platform.machine()} {platform.processor()}"
 
 
-def _build_key(source: bytes, compiler: str, flags: tuple[str, ...], tag: str) -> str:
+def _build_key(source: bytes, compiler: str, flags: tuple[str, ...], tag: str, libs: tuple[str, ...] = ()) -> str:
     h = hashlib.sha256()
-    for part in (source, tag.encode(), compiler.encode(), compiler_id(compiler).encode(), " ".join(flags).encode()):
+    for part in (source, tag.encode(), compiler.encode(), compiler_id(compiler).encode(), " ".join(flags).encode(),
+                 " ".join(libs).encode(), platform.machine().encode()):
         h.update(part)
         h.update(b"\0")
     return h.hexdigest()[:24]
 
 
-def _target(src: Path, cc: str, flags: tuple[str, ...], suffix: str, tag: str) -> Path:
-    """Where the build of ``src`` with these inputs lives in the cache."""
-    return cache_dir() / f"{src.stem}-{_build_key(src.read_bytes(), cc, tuple(flags), tag)}{suffix}"
+@lru_cache(maxsize=1)
+def _fallback_dir() -> Path:
+    """A folder of this process's own, for builds where the cache folder cannot be written
+    (removed when the process ends)."""
+    d = tempfile.mkdtemp(prefix="ebvs_cert_builds_")
+    atexit.register(shutil.rmtree, d, True)
+    return Path(d)
+
+
+def build_dir() -> Path:
+    """Where builds go: :func:`~ebvs_cert.cache.cache_dir`, or, where that folder cannot be made or
+    written, a temporary folder of this process's (the build is then redone by the next process,
+    as the result cache computes anyway).
+
+    Returns
+    -------
+    Path
+    """
+    try:
+        d = cache_dir()
+        if os.access(d, os.W_OK | os.X_OK):
+            return d
+    except OSError:
+        pass
+    return _fallback_dir()
+
+
+def _target(src: Path, cc: str, flags: tuple[str, ...], suffix: str, tag: str, libs: tuple[str, ...] = ()) -> Path:
+    """Where the build of ``src`` with these inputs lives."""
+    return build_dir() / f"{src.stem}-{_build_key(src.read_bytes(), cc, tuple(flags), tag, libs)}{suffix}"
 
 
 def compile_c(src: str | Path, flags: tuple[str, ...], suffix: str, tag: str = "",
@@ -154,19 +186,25 @@ def compile_c(src: str | Path, flags: tuple[str, ...], suffix: str, tag: str = "
     """
     src = Path(src)
     cc = find_compiler()
-    target = _target(src, cc, flags, suffix, tag)
+    target = _target(src, cc, flags, suffix, tag, libs)
     if target.exists():
         return target
-    tmp = target.with_suffix(target.suffix + f".tmp{os.getpid()}")
+    try:  # a name of this build's own (processes and threads alike), renamed when complete
+        fd, tmp_name = tempfile.mkstemp(prefix=target.name + ".", suffix=".tmp", dir=target.parent)
+        os.close(fd)
+    except OSError as exc:
+        raise CodegenError(f"cannot write a build into {target.parent}: {exc}") from exc
+    tmp = Path(tmp_name)
     cmd = [cc, *flags, str(src), *libs, "-o", str(tmp)]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     except (OSError, subprocess.TimeoutExpired) as exc:
+        tmp.unlink(missing_ok=True)
         raise CodegenError(f"could not run the C compiler {cc}: {exc}") from exc
     if proc.returncode != 0:
         tmp.unlink(missing_ok=True)
         raise CodegenError(f"C compiler failed (exit {proc.returncode}): {' '.join(cmd)}\n{proc.stderr}")
-    os.replace(tmp, target)  # atomic: concurrent builds never see a half-written file
+    os.replace(tmp, target)  # atomic: a build is never seen half-written
     return target
 
 
@@ -199,11 +237,14 @@ def build_kernels(src: str | Path, native: bool = True) -> Path:
         if not refused.exists():
             try:
                 return compile_c(src, NATIVE_FLAGS, ".so", tag=cpu_id())
-            except CodegenError:  # -march=native refused: the portable build, same results, narrower vectors
-                try:
-                    refused.touch()
-                except OSError:
-                    pass
+            except CodegenError as exc:  # the portable build: the same results, narrower vectors
+                portable = compile_c(src, PORTABLE_FLAGS, ".so")
+                if "could not run" not in str(exc):  # the flags were refused, not the compiler stopped
+                    try:
+                        refused.touch()
+                    except OSError:
+                        pass
+                return portable
     return compile_c(src, PORTABLE_FLAGS, ".so")
 
 
@@ -232,8 +273,13 @@ def load_kernels(src: str | Path, signatures: dict[str, tuple[list[Any], Any]], 
     path = build_kernels(src, native)
     try:
         lib = ctypes.CDLL(str(path))
-    except OSError as exc:
-        raise CodegenError(f"cannot load {path}: {exc}") from exc
+    except OSError:  # a damaged build in the cache: built again, once
+        path.unlink(missing_ok=True)
+        path = build_kernels(src, native)
+        try:
+            lib = ctypes.CDLL(str(path))
+        except OSError as exc:
+            raise CodegenError(f"cannot load {path}: {exc}") from exc
     for name, (argtypes, restype) in signatures.items():
         fn = getattr(lib, name)
         fn.argtypes = argtypes
@@ -275,8 +321,8 @@ def address(a: Any, name: str, dtype: Any, n: int | None = None, writable: bool 
     if not isinstance(a, np.ndarray) or a.dtype != dtype:
         raise TypeError(f"{name} must be a numpy array of {np.dtype(dtype).name}, not "
                         f"{getattr(a, 'dtype', type(a).__name__)}")
-    if not a.flags.c_contiguous:
-        raise ValueError(f"{name} must be C-contiguous")
+    if not (a.flags.c_contiguous and a.flags.aligned):
+        raise ValueError(f"{name} must be C-contiguous and aligned")
     if writable and not a.flags.writeable:
         raise ValueError(f"{name} must be writable")
     if n is not None and a.size != n:

@@ -33,7 +33,7 @@ import numpy as np
 
 from . import model as model_pkg
 from .cache import cache_dir, cached_result
-from .ckernels import compile_c, compiler_id, find_compiler
+from .ckernels import build_dir, compile_c, compiler_id, find_compiler
 from .exceptions import CodegenError
 from .model.loop import PARAM_NAMES, law_parameters
 from .setup import Setup, paper_setup
@@ -217,7 +217,7 @@ def compile_shared(gen: GeneratedCode) -> Path:
     Returns
     -------
     Path
-        The ``.so`` in :func:`cache_dir`.
+        The ``.so`` in :func:`cache_dir` (:func:`~ebvs_cert.ckernels.build_dir`).
 
     Raises
     ------
@@ -238,7 +238,7 @@ def compile_program(gen: GeneratedCode) -> Path:
     Returns
     -------
     Path
-        The executable in :func:`cache_dir`.
+        The executable in :func:`cache_dir` (:func:`~ebvs_cert.ckernels.build_dir`).
 
     Raises
     ------
@@ -364,7 +364,7 @@ def load(setup: Setup | None = None, out_dir: str | Path | None = None, parametr
         # the build's file name (content-keyed), found in the cache folder of now
         name = cached_result("compiled_law", key, lambda: _build_law(setup, None, parametric).name,
                              valid=lambda r: isinstance(r, str) and Path(r).name == r and r.endswith(".so"))
-        so = cache_dir() / name
+        so = build_dir() / name
         if not so.exists():  # the build was removed from the cache since: build it again (same name)
             so = _build_law(setup, None, parametric)
     else:

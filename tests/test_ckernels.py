@@ -53,3 +53,23 @@ def test_address_refuses_what_c_must_not_see():
         ckernels.address(a.T, "a", np.float64)
     with pytest.raises(ValueError, match="shape"):
         ckernels.address(a, "a", np.float64, shape=(4, 3))
+
+
+def test_threads_building_at_once_all_get_the_build(tmp_path, monkeypatch):
+    from concurrent.futures import ThreadPoolExecutor
+
+    monkeypatch.setenv("EBVS_CERT_CACHE", str(tmp_path))
+    with ThreadPoolExecutor(4) as pool:
+        got = list(pool.map(lambda _: ckernels.compile_c(SRC, ckernels.PORTABLE_FLAGS, ".so", tag="threads"),
+                            range(4)))
+    assert len(set(got)) == 1 and got[0].exists()
+    assert not list(tmp_path.glob("*.tmp"))  # no build left half-way
+
+
+def test_an_unwritable_cache_folder_builds_in_a_folder_of_the_process(tmp_path, monkeypatch):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    monkeypatch.setenv("EBVS_CERT_CACHE", str(blocker / "cache"))  # cannot be made: under a file
+    d = ckernels.build_dir()
+    assert d.is_dir() and not str(d).startswith(str(blocker))
+    assert ckernels.build_kernels(SRC, native=False).parent == d

@@ -39,6 +39,7 @@ from ..setup import Plant, Setup
 from .discrete import discrete_monodromy
 from .sampled_kernel import (
     HIGH_GAIN_ZONE,
+    MAX_MEDIAN,
     SATURATED,
     STUCK,
     TIE_L,
@@ -150,6 +151,9 @@ class SampledLoop:
     def __post_init__(self) -> None:
         if not (isinstance(self.median, int) and self.median >= 1 and self.median % 2 == 1):
             raise ConfigError(f"the median length must be an odd integer >= 1, got {self.median!r}")
+        if self.median > MAX_MEDIAN:
+            raise ConfigError(f"the sampled loop's certificate takes medians of up to {MAX_MEDIAN} windows, "
+                              f"got {self.median}")
         if self.law_plant == self.setup.plant:  # the same constants: the one-plant loop (the compiled map)
             object.__setattr__(self, "law_plant", None)
         object.__setattr__(self, "_law", SwitchedLaw(self._law_setup, sharp=self.sharp_law))

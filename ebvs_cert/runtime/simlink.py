@@ -20,8 +20,9 @@ import numpy as np
 
 from ..events import encode_evt3
 from ..setup import Setup, paper_setup
-from ..sim.closed_loop import orbit_metrics, rk4_window
+from ..sim.closed_loop import orbit_metrics
 from ..sim.dvs import DvsCamera, DvsParams, load_camera_kernels
+from ..sim.kernels import bind_plant
 from ..sim.study import calibrate_alphas
 from .actuators import PACKET, UdpActuator, unpack_command
 from .loop import RuntimeConfig, run
@@ -90,7 +91,8 @@ def camera_process(setup: Setup, events_addr: tuple[str, int], command_port: int
     error = None
     # the first window's kernels (plant, camera, encoder) are loaded before the clock starts,
     # on a throwaway camera: loading (after an install, building) the compiled kernels is start-up
-    rk4_window(x, v, 0.0, 0.0, dt, SUBSTEPS, pf, pb, pl.beta, bt, bx, bv)
+    plant = bind_plant(SUBSTEPS, pf, pb, pl.beta, bt, bx, bv)
+    plant(x, v, 0.0, 0.0, dt)
     encode_evt3(load_camera_kernels(setup, DvsParams(), bt, bx))
     time.sleep(start_delay)
     wall0 = time.perf_counter()
@@ -112,7 +114,7 @@ def camera_process(setup: Setup, events_addr: tuple[str, int], command_port: int
                 received += 1
                 got = got or seq >= k - 1
         X[k], V[k], U[k] = x, v, u
-        x, v = rk4_window(x, v, float(u), k * dt, dt, SUBSTEPS, pf, pb, pl.beta, bt, bx, bv)
+        x, v = plant(x, v, float(u), k * dt, dt)
         try:
             cam.advance(bt, bx)
         except Exception as exc:  # the robot left the pattern: the camera sees nothing more

@@ -169,6 +169,12 @@ class KernelSensor:
         self.total_events = 0
         self._ulo, self._uhi = pattern.u_range
 
+    def __getstate__(self) -> dict[str, Any]:
+        # the compiled window holds the arrays' addresses: a copy binds its own on first use
+        state = self.__dict__.copy()
+        state["_window"] = None
+        return state
+
     def log_intensity(self, x_rel: np.ndarray) -> np.ndarray:
         """Log intensity of each kernel column for robot positions x_rel (relative to the pattern).
 
@@ -189,7 +195,7 @@ class KernelSensor:
         ConfigError
             If a column sees past the pattern's range.
         """
-        x = np.asarray(x_rel, dtype=float)
+        x = np.ascontiguousarray(x_rel, dtype=float)
         return self._levels(self._grid(x)[0])
 
     def _grid(self, x: np.ndarray) -> tuple[np.ndarray, float, float]:
@@ -268,7 +274,7 @@ class KernelSensor:
         """
         if not self._started:
             raise SimulationError("KernelSensor.advance before start(): set the reference levels first")
-        return self._advance_levels(np.asarray(times, dtype=float), self.log_intensity(x_rel))
+        return self._advance_levels(np.ascontiguousarray(times, dtype=float), self.log_intensity(x_rel))
 
     def _advance_levels(self, times: np.ndarray, L: np.ndarray) -> int:
         """:meth:`advance` from the window's log intensities (len(times), nu)."""
@@ -414,10 +420,10 @@ class DvsCamera:
         if not (q._started and lin._started):
             raise SimulationError("DvsCamera.advance before start(): set the reference levels first")
         # both kernels see the same columns: one u for both (the same numbers as each alone)
-        x = np.asarray(x_rel, dtype=float)
+        x = np.ascontiguousarray(x_rel, dtype=float)
         u, lo, hi = q._grid(x)
         lin._check_range(x, lo, hi)
-        times = np.asarray(times, dtype=float)
+        times = np.ascontiguousarray(times, dtype=float)
         return q._advance_levels(times, q._levels(u)), lin._advance_levels(times, lin._levels(u))
 
     def pop_events(self) -> np.ndarray:

@@ -88,7 +88,8 @@ typedef struct {
 void ebvs_window_events(const double *restrict L, const double *restrict times, long K,
                         ebvs_window_state *st)
 {
-    const long nu = st->nu, npix = st->npix, cap = st->cap, nwords = st->nwords, n_noise = st->n_noise;
+    const long nu = st->nu, npix = st->npix, cap = st->cap, n_noise = st->n_noise;
+    const long nwords = st->nwords < (npix + 7) / 8 ? st->nwords : (npix + 7) / 8;
     const int store = st->store != 0;
     const double refr = st->refr, leak = st->leak;
     double *restrict ref = st->ref, *restrict t_last = st->t_last;
@@ -134,6 +135,7 @@ void ebvs_window_events(const double *restrict L, const double *restrict times, 
             while (m != 0) { /* each set byte's pixel, in order */
                 long p = 8 * w + (lowest_bit(m) >> 3);
                 m &= m - 1;
+                if (p >= npix) break; /* bytes past the last pixel are not pixels */
                 double r = ref[p], con = c_on[p], coff = c_off[p];
                 long c = p % nu;
                 double l1 = row[c], l0 = row0[c];
@@ -177,7 +179,7 @@ void ebvs_window_events(const double *restrict L, const double *restrict times, 
         }
     }
     int64_t n_nz = 0;
-    long j = (long)noise_pos[0];
+    long j = noise_pos[0] > 0 ? (long)noise_pos[0] : 0;
     double t_start = times[0], t_end = times[K];
     while (j < n_noise && noise_t[j] < t_end) {
         if (noise_t[j] >= t_start) {

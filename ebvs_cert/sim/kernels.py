@@ -11,9 +11,11 @@ milliseconds, so a simulation imports no JIT compiler. Each operation is rounded
 whatever the vector width, and the tests check the results bit for bit against the same
 arithmetic in Python and in numba, and the portable build against the native one.
 
-Every public function checks the dtype, the contiguity and the lengths of the arrays it is
-given before it passes their addresses to C: a wrong argument raises ``TypeError`` or
-``ValueError``, it never reaches the compiled code.
+Every public function checks the type, dtype, alignment, contiguity and lengths of the arrays
+it is given before it passes their addresses to C (a wrong one raises ``TypeError`` or
+``ValueError``), and the C code reads no flag byte past the last pixel and no noise event
+before the stream's start. The arrays a call writes must be distinct (the C code assumes they
+do not overlap), and a bound window, like a bound plant, is for one thread at a time.
 """
 
 from __future__ import annotations
@@ -52,9 +54,6 @@ def _lib() -> Any:
     return _load(True)
 
 
-_arr = address
-
-
 def column_grid(x: np.ndarray, g: float, u_cols: np.ndarray, u: np.ndarray) -> tuple[float, float]:
     """Each sample's kernel columns on the pattern, u[k, c] = u_cols[c] - g x[k], in one pass.
 
@@ -77,12 +76,10 @@ def column_grid(x: np.ndarray, g: float, u_cols: np.ndarray, u: np.ndarray) -> t
     tuple of float
         The smallest and the largest shift g x.
     """
-    n, nu = x.shape[0], u_cols.shape[0]
-    px = _arr(x, "x", np.float64)
-    pc = _arr(u_cols, "u_cols", np.float64)
-    pu = _arr(u, "u", np.float64, n * nu, writable=True)
-    if u.shape != (n, nu):
-        raise ValueError(f"u has shape {u.shape}, expected {(n, nu)}")
+    px = address(x, "x", np.float64)
+    pc = address(u_cols, "u_cols", np.float64)
+    n, nu = x.size, u_cols.size
+    pu = address(u, "u", np.float64, writable=True, shape=(n, nu))
     lohi = np.empty(2)
     _lib().ebvs_column_grid(px, n, float(g), pc, nu, pu, int(lohi.ctypes.data))
     return float(lohi[0]), float(lohi[1])
@@ -133,14 +130,15 @@ class _BoundWindow:
         self._arrays = (ref, c_on, c_off, t_last, ev_t, ev_pix, ev_p, flags, noise_t, noise_pix, noise_p,
                         noise_pos)  # kept alive while their addresses are bound
         self.npix = npix
+        self._noise_pos = noise_pos
         st = self._state = _WindowState(
-            0, npix, _arr(ref, "ref", np.float64, writable=True), _arr(c_on, "c_on", np.float64, npix),
-            _arr(c_off, "c_off", np.float64, npix), _arr(t_last, "t_last", np.float64, npix, writable=True),
-            float(refr), float(leak), _arr(ev_t, "ev_t", np.float64, writable=True),
-            _arr(ev_pix, "ev_pix", np.int64, cap, writable=True), _arr(ev_p, "ev_p", np.int8, cap, writable=True),
-            cap, int(bool(store)), _arr(flags, "flags", np.uint8, writable=True), nbytes // 8,
-            _arr(noise_t, "noise_t", np.float64), _arr(noise_pix, "noise_pix", np.int64, nn),
-            _arr(noise_p, "noise_p", np.int8, nn), nn, _arr(noise_pos, "noise_pos", np.int64, 1, writable=True))
+            0, npix, address(ref, "ref", np.float64, writable=True), address(c_on, "c_on", np.float64, npix),
+            address(c_off, "c_off", np.float64, npix), address(t_last, "t_last", np.float64, npix, writable=True),
+            float(refr), float(leak), address(ev_t, "ev_t", np.float64, writable=True),
+            address(ev_pix, "ev_pix", np.int64, cap, writable=True), address(ev_p, "ev_p", np.int8, cap, writable=True),
+            cap, int(bool(store)), address(flags, "flags", np.uint8, writable=True), nbytes // 8,
+            address(noise_t, "noise_t", np.float64), address(noise_pix, "noise_pix", np.int64, nn),
+            address(noise_p, "noise_p", np.int8, nn), nn, address(noise_pos, "noise_pos", np.int64, 1, writable=True))
         self._st_ptr = ctypes.addressof(st)
         self._out = st.out
         self._times: np.ndarray | None = None  # the last sample times and their address
@@ -154,16 +152,18 @@ class _BoundWindow:
 
     def __call__(self, L: np.ndarray, times: np.ndarray) -> tuple[int, int, int]:
         if not (type(L) is np.ndarray and L.dtype is _F8 and L.flags.c_contiguous):
-            _arr(L, "L", np.float64)  # the full check: raises, saying what is wrong
+            address(L, "L", np.float64)  # the full check: raises, saying what is wrong
         if L.ndim != 2:
             raise ValueError(f"L must be 2-D, not {L.ndim}-D")
         K1, nu = L.shape
         if times is not self._times:  # a loop passes the same buffer of sample times each window;
-            self._times_ptr = _arr(times, "times", np.float64)  # held, so its data cannot move
+            self._times_ptr = address(times, "times", np.float64)  # held, so its data cannot move
             self._times = times
         if times.ndim != 1 or times.shape[0] != K1 or K1 < 1:
             raise ValueError(f"L has {K1} rows for {times.shape[0]} sample times")
         st = self._state
+        if self._noise_pos[0] < 0:
+            raise ValueError(f"noise_pos must be >= 0, not {self._noise_pos[0]}")
         if nu != st.nu:
             if nu == 0 or self.npix % nu:
                 raise ValueError(f"{self.npix} pixels are not whole rows of {nu} columns")
@@ -265,10 +265,10 @@ class _BoundPlant:
         self.nsub = nsub
         self._arrays = (pf, pb, out_t, out_x, out_v)  # kept alive while their addresses are bound
         self._end = (ctypes.c_double * 2)()
-        self._tail = (_arr(pf, "pf", np.float64, 3), _arr(pb, "pb", np.float64, 3), float(beta),
-                      _arr(out_t, "out_t", np.float64, nsub + 1, writable=True),
-                      _arr(out_x, "out_x", np.float64, nsub + 1, writable=True),
-                      _arr(out_v, "out_v", np.float64, nsub + 1, writable=True), self._end)
+        self._tail = (address(pf, "pf", np.float64, 3), address(pb, "pb", np.float64, 3), float(beta),
+                      address(out_t, "out_t", np.float64, nsub + 1, writable=True),
+                      address(out_x, "out_x", np.float64, nsub + 1, writable=True),
+                      address(out_v, "out_v", np.float64, nsub + 1, writable=True), self._end)
         self._fn = _lib().ebvs_rk4_window
 
     def __call__(self, x: float, v: float, u: float, t0: float, dt: float) -> tuple[float, float]:

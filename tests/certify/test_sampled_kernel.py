@@ -95,3 +95,11 @@ def test_portable_certify_kernels_are_the_native_ones(paper, monkeypatch):
         outs.append(sampled_kernel.period_map(0.002, z0, *args))
     for g, w in zip(*outs):
         np.testing.assert_array_equal(g, w)
+
+
+def test_a_median_beyond_the_compiled_maps_is_refused_clearly(paper):
+    from ebvs_cert.certify.sampled import SampledLoop
+    from ebvs_cert.exceptions import ConfigError
+
+    with pytest.raises(ConfigError, match="medians of up to 63"):
+        SampledLoop(paper, median=65)

@@ -397,3 +397,44 @@ def test_a_simulation_loads_no_jit_or_symbolic_stack(two_fresh_processes):
     first, second = two_fresh_processes(code)
     assert first[:2] == ["False", "False"]
     assert second == ["False"] * 4 + [first[-1]]
+
+
+def test_flag_bytes_past_the_last_pixel_and_a_bad_noise_position_reach_no_memory():
+    """Stale bytes past the last pixel are not pixels; a negative stream position is refused."""
+    from ebvs_cert.sim.kernels import bind_window
+
+    buf = np.full(16, 111.0)  # three pixels, then sentinels the kernel must not touch
+    ref, t_last = buf[:3], np.full(16, -5.0)
+    ref[:] = 0.0
+    cap = 64
+    ev = (np.empty(cap), np.empty(cap, np.int64), np.empty(cap, np.int8))
+    flags = np.ones(8, np.uint8)  # every byte set, five of them past the pixels
+    nz = (np.empty(0), np.empty(0, np.int64), np.empty(0, np.int8))
+    pos = np.zeros(1, np.int64)
+    w = bind_window(ref, np.full(3, 0.05), np.full(3, 0.05), t_last[:3], 0.0, 0.0, *ev, True, flags, *nz, pos)
+    n_ev, _, _ = w(np.array([[0.0, 0.0, 0.0], [0.2, 0.2, 0.2]]), np.array([0.0, 1e-3]))
+    assert n_ev > 0 and set(ev[1][:n_ev].tolist()) <= {0, 1, 2}
+    assert np.all(buf[3:] == 111.0) and np.all(t_last[3:] == -5.0)
+    pos[0] = -5
+    with pytest.raises(ValueError, match="noise_pos"):
+        w(np.zeros((2, 3)), np.array([1e-3, 2e-3]))
+
+
+def test_camera_takes_strided_samples_and_copies(paper):
+    """Non-contiguous sample arrays are taken (copied), and a camera can be deep-copied mid-run: the copy
+    binds its own window and both continue identically."""
+    import copy
+
+    from ebvs_cert.sim.dvs import DvsCamera, DvsParams
+
+    cam = DvsCamera(paper, DvsParams(), store_events=False)
+    cam.start(0.0)
+    t = np.linspace(0, 0.005, 11)
+    x = 0.01 * np.sin(40 * t)
+    wide_t, wide_x = np.repeat(t, 2)[::2], np.repeat(x, 2)[::2]  # strided views of the same samples
+    assert not wide_t.flags.c_contiguous
+    first = cam.advance(wide_t, wide_x)
+    twin = copy.deepcopy(cam)
+    t2 = t + 0.005
+    x2 = 0.01 * np.sin(40 * t2)
+    assert first != (0, 0) and cam.advance(t2, x2) == twin.advance(t2, x2)
