@@ -32,7 +32,9 @@ from typing import Any
 
 import numpy as np
 
+from ..ckernels import address
 from ..exceptions import CertificationError, ConfigError
+from .kernels import library
 
 __all__ = ["solve_stein", "discrete_monodromy", "discrete_rate", "DiscreteCertificate", "discrete_certificate",
            "verify_discrete_certificate", "max_discrete_rate"]
@@ -57,9 +59,23 @@ def discrete_monodromy(As: Sequence[np.ndarray]) -> np.ndarray:
     -------
     numpy.ndarray
     """
-    M = np.eye(As[0].shape[0])
-    for A in As:
-        M = A @ M
+    return _monodromy(_stack(As), 1.0)
+
+
+def _stack(As: Sequence[np.ndarray]) -> np.ndarray:
+    """The period's matrices as one C-contiguous (N, n, n) float64 array."""
+    A = np.ascontiguousarray(np.asarray(As, dtype=float))
+    if A.ndim != 3 or A.shape[1] != A.shape[2] or A.shape[0] < 1:
+        raise ConfigError(f"expected N >= 1 square matrices of one size, got an array of shape {A.shape}")
+    return A
+
+
+def _monodromy(A: np.ndarray, r: float) -> np.ndarray:
+    """A_{N-1} ... A_0 / r^N (compiled: :file:`kernels.c`)."""
+    N, n, _ = A.shape
+    M = np.empty((n, n))
+    library().ebvs_monodromy(address(A, "A", np.float64), N, n, float(r), int(M.ctypes.data),
+                             int(np.empty(n * n).ctypes.data))
     return M
 
 
@@ -196,11 +212,12 @@ def discrete_certificate(As: Sequence[np.ndarray], dt: float, alpha: float, Q: n
     """
     if not (math.isfinite(alpha) and math.isfinite(dt) and dt > 0):
         raise CertificationError(f"alpha and dt must be finite (dt > 0), got {alpha}, {dt}")
-    n = As[0].shape[0]
-    Q = np.eye(n) if Q is None else np.asarray(Q, float)
+    A = _stack(As)
+    N, n, _ = A.shape
+    Q = np.eye(n) if Q is None else np.ascontiguousarray(Q, dtype=float)
+    address(Q, "Q", np.float64, shape=(n, n))
     r = math.exp(-alpha * dt)
-    scaled = [A / r for A in As]
-    M = discrete_monodromy(scaled)
+    M = _monodromy(A, r)  # of the scaled matrices A_k / r
     rho = float(np.max(np.abs(np.linalg.eigvals(M))))
 
     def fail(why: str) -> DiscreteCertificate:
@@ -208,21 +225,19 @@ def discrete_certificate(As: Sequence[np.ndarray], dt: float, alpha: float, Q: n
 
     if not rho < 1.0:
         return fail(f"the scaled monodromy has spectral radius {rho:.6g} >= 1 (alpha is not below the exact rate)")
-    W = np.zeros((n, n))
-    Phi = np.eye(n)
-    for A in scaled:
-        W += Phi.T @ Q @ Phi
-        Phi = A @ Phi
+    # the construction (compiled; its proof is verify_discrete_certificate's re-check in numpy):
+    # W = sum_k Phi~_k^T Q Phi~_k over the period, P_0 from the Stein equation of the scaled
+    # monodromy, then P_k = A~_k^T P_{k+1} A~_k + Q backwards
+    lib, work = library(), np.empty(4 * n * n)
+    W = np.empty((n, n))
+    lib.ebvs_gramian(int(A.ctypes.data), N, n, r, int(Q.ctypes.data), int(W.ctypes.data), int(work.ctypes.data))
     try:
-        P0 = solve_stein(M.T, W)
+        P0 = np.ascontiguousarray(solve_stein(M.T, W))
     except (np.linalg.LinAlgError, ValueError) as exc:
         return fail(f"the discrete Lyapunov equation could not be solved ({exc})")
-    N = len(As)
     P = np.empty((N, n, n))
-    nxt = 0.5 * (P0 + P0.T)
-    for k in range(N - 1, -1, -1):
-        nxt = scaled[k].T @ nxt @ scaled[k] + Q
-        P[k] = 0.5 * (nxt + nxt.T)
+    lib.ebvs_backward_sequence(int(A.ctypes.data), N, n, r, int(Q.ctypes.data), int(P0.ctypes.data),
+                               int(P.ctypes.data), int(work.ctypes.data))
     if not np.all(np.isfinite(P)):
         return fail("the sequence overflowed")
     lam = np.linalg.eigvalsh(P)  # (N, n), ascending per step: one stacked call

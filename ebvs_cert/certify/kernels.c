@@ -350,3 +350,62 @@ long ebvs_median_index(const double *w, long m, double tie_tol, int64_t *tie)
     *tie = t;
     return i;
 }
+
+/* The product A_{N-1} ... A_0 / r^N (r = 1: the monodromy) into M (n, n). work: n^2 doubles. */
+void ebvs_monodromy(const double *A, long N, long n, double r, double *M, double *work)
+{
+    for (long a = 0; a < n * n; ++a) M[a] = 0.0;
+    for (long a = 0; a < n; ++a) M[a * n + a] = 1.0;
+    for (long k = 0; k < N; ++k) {
+        matmul(A + k * n * n, M, work, n, n, n);
+        for (long a = 0; a < n * n; ++a) M[a] = work[a] / r;
+    }
+}
+
+/* The construction of the discrete certificate's tight sequence (its proof is the independent
+ * re-check in Python): with A~_k = A_k / r, W = sum_k Phi_k^T Q Phi_k (Phi_0 = I,
+ * Phi_{k+1} = A~_k Phi_k). work: 4 n^2 doubles. */
+void ebvs_gramian(const double *A, long N, long n, double r, const double *Q, double *W, double *work)
+{
+    double *Phi = work, *T = work + n * n, *S = work + 2 * n * n, *At = work + 3 * n * n;
+    for (long a = 0; a < n * n; ++a) {
+        W[a] = 0.0;
+        Phi[a] = 0.0;
+    }
+    for (long a = 0; a < n; ++a) Phi[a * n + a] = 1.0;
+    for (long k = 0; k < N; ++k) {
+        matmul(Q, Phi, T, n, n, n); /* W += Phi^T Q Phi */
+        for (long i = 0; i < n; ++i)
+            for (long j = 0; j < n; ++j) {
+                double acc = 0.0;
+                for (long l = 0; l < n; ++l) acc += Phi[l * n + i] * T[l * n + j];
+                W[i * n + j] += acc;
+            }
+        for (long a = 0; a < n * n; ++a) At[a] = A[k * n * n + a] / r;
+        matmul(At, Phi, S, n, n, n);
+        memcpy(Phi, S, (size_t)(n * n) * sizeof(double));
+    }
+}
+
+/* The backward recursion P_k = A~_k^T P_{k+1} A~_k + Q from P_N = P0, each P_k stored
+ * symmetrised into P (N, n, n). work: 3 n^2 doubles. */
+void ebvs_backward_sequence(const double *A, long N, long n, double r, const double *Q, const double *P0,
+                            double *P, double *work)
+{
+    double *nxt = work, *T = work + n * n, *At = work + 2 * n * n;
+    for (long i = 0; i < n; ++i)
+        for (long j = 0; j < n; ++j) nxt[i * n + j] = 0.5 * (P0[i * n + j] + P0[j * n + i]);
+    for (long k = N - 1; k >= 0; --k) {
+        for (long a = 0; a < n * n; ++a) At[a] = A[k * n * n + a] / r;
+        matmul(nxt, At, T, n, n, n); /* nxt = At^T (nxt At) + Q */
+        for (long i = 0; i < n; ++i)
+            for (long j = 0; j < n; ++j) {
+                double acc = 0.0;
+                for (long l = 0; l < n; ++l) acc += At[l * n + i] * T[l * n + j];
+                nxt[i * n + j] = acc + Q[i * n + j];
+            }
+        double *Pk = P + k * n * n;
+        for (long i = 0; i < n; ++i)
+            for (long j = 0; j < n; ++j) Pk[i * n + j] = 0.5 * (nxt[i * n + j] + nxt[j * n + i]);
+    }
+}

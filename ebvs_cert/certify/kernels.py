@@ -1,6 +1,8 @@
 """The sampled loop's compiled kernels (:file:`kernels.c`), loaded with ctypes.
 
-The period map (:mod:`.sampled_kernel`) and the worst-case sums (:mod:`.peak_sums`) are C,
+The period map (:mod:`.sampled_kernel`), the worst-case sums (:mod:`.peak_sums`) and the
+products and recursions of the discrete certificate's construction (:mod:`.discrete`; its
+proof stays the independent re-check in numpy) are C,
 built on first use for this processor and cached (:func:`ebvs_cert.ckernels.build_kernels`),
 so a ``certify`` imports no JIT compiler and its first run after an install costs a build of
 a fraction of a second. Each operation is rounded as written (``-ffp-contract=off``); the
@@ -31,6 +33,9 @@ _SIGNATURES: dict[str, tuple[list[Any], Any]] = {
     "ebvs_peak_rows": ([_P, _P, _P, _P, _L, _L, _L, _L, _D, _L, _L, _L, _P, _P, _P], _L),
     "ebvs_law_and_gradient": ([_D, _D, _D, _D, _D, _D, _D, _D, _D, _P], None),
     "ebvs_median_index": ([_P, _L, _D, _P], _L),
+    "ebvs_monodromy": ([_P, _L, _L, _D, _P, _P], None),
+    "ebvs_gramian": ([_P, _L, _L, _D, _P, _P, _P], None),
+    "ebvs_backward_sequence": ([_P, _L, _L, _D, _P, _P, _P, _P], None),
 }
 
 

@@ -51,3 +51,39 @@ def test_jordan_block_kappa_grows_towards_the_exact_rate():
     exact = discrete_rate(As, 1.0)
     kappas = [discrete_certificate(As, 1.0, f * exact).kappa for f in (0.5, 0.9, 0.99)]
     assert kappas[0] < kappas[1] < kappas[2]
+
+
+def _numpy_sequence(As, r):
+    """The tight sequence built in numpy, as the construction did before it was compiled."""
+    from ebvs_cert.certify.discrete import solve_stein
+
+    n = As[0].shape[0]
+    scaled = [A / r for A in As]
+    M, W, Phi = np.eye(n), np.zeros((n, n)), np.eye(n)
+    for A in scaled:
+        M = A @ M
+        W += Phi.T @ Phi
+        Phi = A @ Phi
+    P0 = solve_stein(M.T, W)
+    P = np.empty((len(As), n, n))
+    nxt = 0.5 * (P0 + P0.T)
+    for k in range(len(As) - 1, -1, -1):
+        nxt = scaled[k].T @ nxt @ scaled[k] + np.eye(n)
+        P[k] = 0.5 * (nxt + nxt.T)
+    return M, P / np.linalg.eigvalsh(P)[:, 0].min()
+
+
+@pytest.mark.parametrize("n,N", [(1, 1), (2, 7), (5, 300), (9, 40)])
+def test_compiled_construction_is_numpys_to_rounding(n, N):
+    """The compiled monodromy, Gramian and backward recursion against the same products in numpy."""
+    from ebvs_cert.certify.discrete import discrete_monodromy
+
+    rng = np.random.default_rng(n * 100 + N)
+    As = random_periodic(rng, n, N, 1.0)
+    M, P = _numpy_sequence(As, 1.0)
+    np.testing.assert_allclose(discrete_monodromy(As), M, rtol=1e-10, atol=1e-12 * np.abs(M).max())
+    rate = discrete_rate(As, 0.01)
+    cert = discrete_certificate(As, 0.01, 0.97 * rate)
+    assert cert.certified
+    _, P = _numpy_sequence(As, math.exp(-0.97 * rate * 0.01))
+    np.testing.assert_allclose(cert.P, P, rtol=1e-8, atol=1e-10 * np.abs(P).max())
