@@ -189,22 +189,24 @@ def compile_c(src: str | Path, flags: tuple[str, ...], suffix: str, tag: str = "
     target = _target(src, cc, flags, suffix, tag, libs)
     if target.exists():
         return target
-    try:  # a name of this build's own (processes and threads alike), renamed when complete
-        fd, tmp_name = tempfile.mkstemp(prefix=target.name + ".", suffix=".tmp", dir=target.parent)
-        os.close(fd)
+    try:  # a folder of this build's own (processes and threads alike); the file renamed when complete
+        work = Path(tempfile.mkdtemp(prefix=target.name + ".", suffix=".tmp", dir=target.parent))
     except OSError as exc:
         raise CodegenError(f"cannot write a build into {target.parent}: {exc}") from exc
-    tmp = Path(tmp_name)
+    tmp = work / target.name  # made by the compiler: the mode it gives its outputs (the umask's)
     cmd = [cc, *flags, str(src), *libs, "-o", str(tmp)]
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        tmp.unlink(missing_ok=True)
-        raise CodegenError(f"could not run the C compiler {cc}: {exc}") from exc
-    if proc.returncode != 0:
-        tmp.unlink(missing_ok=True)
-        raise CodegenError(f"C compiler failed (exit {proc.returncode}): {' '.join(cmd)}\n{proc.stderr}")
-    os.replace(tmp, target)  # atomic: a build is never seen half-written
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            raise CodegenError(f"could not run the C compiler {cc}: {exc}") from exc
+        if proc.returncode != 0:
+            err = CodegenError(f"C compiler failed (exit {proc.returncode}): {' '.join(cmd)}\n{proc.stderr}")
+            err.returncode, err.stderr = proc.returncode, proc.stderr  # type: ignore[attr-defined]
+            raise err
+        os.replace(tmp, target)  # atomic: a build is never seen half-written
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
     return target
 
 
@@ -239,8 +241,9 @@ def build_kernels(src: str | Path, native: bool = True) -> Path:
                 return compile_c(src, NATIVE_FLAGS, ".so", tag=cpu_id())
             except CodegenError as exc:  # the portable build: the same results, narrower vectors
                 portable = compile_c(src, PORTABLE_FLAGS, ".so")
-                if "could not run" not in str(exc):  # the flags were refused, not the compiler stopped
-                    try:
+                said = str(getattr(exc, "stderr", ""))
+                if getattr(exc, "returncode", 0) > 0 and ("march" in said or "native" in said):
+                    try:  # the compiler ran and named the flag: it refuses it, and will again
                         refused.touch()
                     except OSError:
                         pass

@@ -25,7 +25,7 @@ def test_the_build_key_holds_the_source_flags_and_tag(tmp_path, monkeypatch):
 
 def test_a_compiler_refusing_the_native_flags_gets_the_portable_build(tmp_path, monkeypatch):
     monkeypatch.setenv("EBVS_CERT_CACHE", str(tmp_path))
-    monkeypatch.setattr(ckernels, "NATIVE_FLAGS", ("-O2", "--no-such-flag-of-any-compiler", "-shared", "-fPIC"))
+    monkeypatch.setattr(ckernels, "NATIVE_FLAGS", ("-O2", "-march=no-such-cpu", "-shared", "-fPIC"))
     got = ckernels.build_kernels(SRC)
     assert got == ckernels.compile_c(SRC, ckernels.PORTABLE_FLAGS, ".so")
     calls = []
@@ -73,3 +73,28 @@ def test_an_unwritable_cache_folder_builds_in_a_folder_of_the_process(tmp_path, 
     d = ckernels.build_dir()
     assert d.is_dir() and not str(d).startswith(str(blocker))
     assert ckernels.build_kernels(SRC, native=False).parent == d
+
+
+def test_a_native_build_that_failed_otherwise_is_tried_again(tmp_path, monkeypatch):
+    """A compiler that stopped without naming the flag (killed, out of disk) leaves no mark."""
+    import shutil as sh
+    import stat
+
+    wrapper = tmp_path / "cc-once"
+    wrapper.write_text(f'#!/bin/sh\ncase "$*" in *march=native*) exit 3;; esac\nexec {sh.which("cc") or sh.which("gcc")} "$@"\n')
+    wrapper.chmod(wrapper.stat().st_mode | stat.S_IEXEC)
+    monkeypatch.setenv("CC", str(wrapper))
+    monkeypatch.setenv("EBVS_CERT_CACHE", str(tmp_path / "cache"))
+    assert ckernels.build_kernels(SRC) == ckernels.compile_c(SRC, ckernels.PORTABLE_FLAGS, ".so")
+    assert not list((tmp_path / "cache").glob("*.refused"))
+
+
+def test_builds_are_readable_as_the_umask_allows(tmp_path, monkeypatch):
+    """A build gets the compiler's own file mode (a cache shared by users loads for each of them)."""
+    import os
+
+    monkeypatch.setenv("EBVS_CERT_CACHE", str(tmp_path))
+    old = os.umask(0o022)
+    os.umask(old)
+    mode = ckernels.build_kernels(SRC, native=False).stat().st_mode & 0o777
+    assert mode & 0o444 == 0o444 & ~old

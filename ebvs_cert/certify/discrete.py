@@ -64,7 +64,16 @@ def discrete_monodromy(As: Sequence[np.ndarray]) -> np.ndarray:
 
 def _stack(As: Sequence[np.ndarray]) -> np.ndarray:
     """The period's matrices as one C-contiguous (N, n, n) float64 array."""
-    A = np.ascontiguousarray(np.asarray(As, dtype=float))
+    try:
+        raw = np.asarray(As)
+    except ValueError as exc:  # matrices of different sizes
+        raise ConfigError(f"expected N >= 1 square matrices of one size ({exc})") from exc
+    if np.iscomplexobj(raw):
+        raise ConfigError("expected real matrices, got complex ones")
+    try:
+        A = np.require(raw, dtype=float, requirements=["C", "A"])
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"expected N >= 1 square matrices of one size ({exc})") from exc
     if A.ndim != 3 or A.shape[1] != A.shape[2] or A.shape[0] < 1:
         raise ConfigError(f"expected N >= 1 square matrices of one size, got an array of shape {A.shape}")
     return A
@@ -74,8 +83,8 @@ def _monodromy(A: np.ndarray, r: float) -> np.ndarray:
     """A_{N-1} ... A_0 / r^N (compiled: :file:`kernels.c`)."""
     N, n, _ = A.shape
     M = np.empty((n, n))
-    library().ebvs_monodromy(address(A, "A", np.float64), N, n, float(r), int(M.ctypes.data),
-                             int(np.empty(n * n).ctypes.data))
+    work = np.empty(n * n)  # held until the call returns: C writes into it
+    library().ebvs_monodromy(address(A, "A", np.float64), N, n, float(r), int(M.ctypes.data), int(work.ctypes.data))
     return M
 
 

@@ -151,7 +151,7 @@ class _BoundWindow:
         return a[0] is ref and a[1] is c_on and a[2] is c_off and a[3] is t_last
 
     def __call__(self, L: np.ndarray, times: np.ndarray) -> tuple[int, int, int]:
-        if not (type(L) is np.ndarray and L.dtype is _F8 and L.flags.c_contiguous):
+        if not (type(L) is np.ndarray and L.dtype is _F8 and L.flags.c_contiguous and L.flags.aligned):
             address(L, "L", np.float64)  # the full check: raises, saying what is wrong
         if L.ndim != 2:
             raise ValueError(f"L must be 2-D, not {L.ndim}-D")

@@ -87,3 +87,37 @@ def test_compiled_construction_is_numpys_to_rounding(n, N):
     assert cert.certified
     _, P = _numpy_sequence(As, math.exp(-0.97 * rate * 0.01))
     np.testing.assert_allclose(cert.P, P, rtol=1e-8, atol=1e-10 * np.abs(P).max())
+
+
+def test_large_and_threaded_monodromies_are_numpys(paper):
+    """n >= 12 (past numpy's small-block cache) from four threads at once, and the sampled loop with a
+    median of 11 (n = 13): the compiled products write only into memory they own."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from ebvs_cert.certify.discrete import discrete_monodromy
+    from ebvs_cert.certify.sampled import SampledLoop
+
+    rng = np.random.default_rng(20)
+    systems = [[rng.normal(size=(20, 20)) / 5 for _ in range(30)] for _ in range(8)]
+
+    def numpy_product(As):
+        M = np.eye(20)
+        for A in As:
+            M = A @ M
+        return M
+
+    with ThreadPoolExecutor(4) as pool:
+        got = list(pool.map(discrete_monodromy, systems * 4))
+    for g, As in zip(got, systems * 4):
+        want = numpy_product(As)
+        np.testing.assert_allclose(g, want, rtol=1e-9, atol=1e-12 * np.abs(want).max())
+    assert SampledLoop(paper, median=11).analyse(0.0).rate > 0
+
+
+def test_stack_refuses_what_is_not_a_period_of_real_square_matrices():
+    from ebvs_cert.certify.discrete import discrete_monodromy
+    from ebvs_cert.exceptions import ConfigError
+
+    for bad in ([np.eye(2), np.eye(3)], [np.eye(2) * 1j], [], np.eye(2)):
+        with pytest.raises(ConfigError):
+            discrete_monodromy(bad)
