@@ -30,12 +30,22 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-__all__ = ["cache_dir", "cached_result", "code_hash", "source_files"]
+__all__ = ["cache_dir", "cache_path", "cached_result", "code_hash", "source_files"]
 
 #: The package's top-level modules and these subpackages make the source a result depends on.
 SOURCES = ("sim", "model", "setup", "events")
 #: The libraries whose version a result depends on (read from their metadata, not imported).
 LIBRARIES = ("numpy", "sympy", "casadi")
+
+
+def cache_path() -> Path:
+    """The cache folder's path, $EBVS_CERT_CACHE, else ~/.cache/ebvs_cert (not created).
+
+    Returns
+    -------
+    Path
+    """
+    return Path(os.environ.get("EBVS_CERT_CACHE", Path.home() / ".cache" / "ebvs_cert"))
 
 
 def cache_dir() -> Path:
@@ -46,7 +56,7 @@ def cache_dir() -> Path:
     Path
         The folder (created if missing).
     """
-    d = Path(os.environ.get("EBVS_CERT_CACHE", Path.home() / ".cache" / "ebvs_cert"))
+    d = cache_path()
     d.mkdir(parents=True, exist_ok=True)
     return d
 

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from .cache import cache_dir
+from .cache import cache_dir, cache_path
 from .exceptions import CodegenError
 
 __all__ = ["find_compiler", "compiler_id", "cpu_id", "compile_c", "build_dir", "build_kernels", "load_kernels", "address",
@@ -152,8 +152,16 @@ def build_dir() -> Path:
 
 
 def _target(src: Path, cc: str, flags: tuple[str, ...], suffix: str, tag: str, libs: tuple[str, ...] = ()) -> Path:
-    """Where the build of ``src`` with these inputs lives."""
-    return build_dir() / f"{src.stem}-{_build_key(src.read_bytes(), cc, tuple(flags), tag, libs)}{suffix}"
+    """Where the build of ``src`` with these inputs lives: in the cache folder where it is there
+    already (a folder that is readable only still serves its builds), else in :func:`build_dir`."""
+    name = f"{src.stem}-{_build_key(src.read_bytes(), cc, tuple(flags), tag, libs)}{suffix}"
+    try:
+        found = cache_path() / name
+        if found.exists():
+            return found
+    except OSError:
+        pass
+    return build_dir() / name
 
 
 def compile_c(src: str | Path, flags: tuple[str, ...], suffix: str, tag: str = "",

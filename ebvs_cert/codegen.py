@@ -370,7 +370,13 @@ def load(setup: Setup | None = None, out_dir: str | Path | None = None, parametr
     else:
         so = _build_law(setup, out_dir, parametric)
     params = np.array(list(law_parameters(setup).values())) if parametric else None
-    return CompiledLaw(so, "ebvs_control", parametric=parametric, params=params)
+    try:
+        return CompiledLaw(so, "ebvs_control", parametric=parametric, params=params)
+    except CodegenError:
+        if out_dir is not None:
+            raise
+        so.unlink(missing_ok=True)  # a damaged build in the cache: built again, once
+        return CompiledLaw(_build_law(setup, None, parametric), "ebvs_control", parametric=parametric, params=params)
 
 
 def _build_law(setup: Setup, out_dir: str | Path | None, parametric: bool) -> Path:

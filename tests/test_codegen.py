@@ -199,3 +199,22 @@ def test_a_law_loaded_before_loads_neither_sympy_nor_casadi(two_fresh_processes)
     runs = two_fresh_processes(code)
     assert runs[0][1:] == ["True", "True"] and runs[1][1:] == ["False", "False"]
     assert runs[0][0] == runs[1][0]
+
+
+def test_a_damaged_cached_law_is_built_again(tmp_path):
+    """A cached build that no longer loads (truncated, overwritten) is rebuilt once, not fatal: one
+    process builds, the build is damaged, a second process loads the same law."""
+    import os
+    import sys
+
+    env = {**os.environ, "EBVS_CERT_CACHE": str(tmp_path)}
+    code = ("from ebvs_cert.codegen import load\n"
+            "law = load()\n"
+            "print(law.path, law(0.1, 0.01, 0.2).hex())")
+    run = lambda: subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,  # noqa: E731
+                                 env=env).stdout.split()
+    path, u = run()
+    with open(path, "wb") as fh:  # no process has it loaded now
+        fh.write(b"not a shared library")
+    path2, u2 = run()
+    assert (path2, u2) == (path, u)
