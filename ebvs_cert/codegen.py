@@ -32,8 +32,8 @@ from typing import Any
 import numpy as np
 
 from . import model as model_pkg
-from .cache import cache_dir, cached_result
-from .ckernels import build_dir, compile_c, compiler_id, find_compiler
+from .cache import cache_dir, cache_path, cached_result
+from .ckernels import compile_c, compiler_id, find_compiler
 from .exceptions import CodegenError
 from .model.loop import PARAM_NAMES, law_parameters
 from .setup import Setup, paper_setup
@@ -364,7 +364,7 @@ def load(setup: Setup | None = None, out_dir: str | Path | None = None, parametr
         # the build's file name (content-keyed), found in the cache folder of now
         name = cached_result("compiled_law", key, lambda: _build_law(setup, None, parametric).name,
                              valid=lambda r: isinstance(r, str) and Path(r).name == r and r.endswith(".so"))
-        so = build_dir() / name
+        so = cache_path() / name
         if not so.exists():  # the build was removed from the cache since: build it again (same name)
             so = _build_law(setup, None, parametric)
     else:
