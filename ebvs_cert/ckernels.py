@@ -2,12 +2,13 @@
 
 Two kinds of C are built here: the generated law (8) (:mod:`ebvs_cert.codegen`) and the
 package's own kernels, ``sim/kernels.c`` (the camera's window and the plant) and
-``certify/kernels.c`` (the sampled loop's period map and worst-case sums). Every build is
+``certify/kernels.c`` (the sampled loop's period map, its worst-case sums and the discrete
+certificate's construction). Every build is
 cached in :func:`~ebvs_cert.cache.cache_dir` under a key of its source, the compiler and its
 ``--version``, the flags, the linked libraries, the machine and whatever else it depends on; a
 build is written under a name of its own and renamed when complete, so no process or thread
-loads half a file. Where the cache folder cannot be written, builds go to a temporary folder
-of the process.
+loads half a file. A cache folder that can only be read serves the builds it holds; where it
+cannot be written, new builds go to a temporary folder of the process.
 
 The kernels are built for the machine's own instruction set (``-march=native``, the key
 holding :func:`cpu_id`), falling back to a portable build, and without contraction of
