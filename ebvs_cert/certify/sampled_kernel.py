@@ -135,9 +135,8 @@ def period_map(phase: float, z0: np.ndarray, steps: int, dt: float, m: int, pf: 
     n = m + 2
     steps = int(steps)
     z0 = np.ascontiguousarray(z0, dtype=float)
-    consts = [np.ascontiguousarray(v, dtype=float) for v in (pf, pb, lf, lb)]
-    for name, v in zip(("pf", "pb", "lf", "lb"), consts):
-        address(v, name, _F8, 3)
+    consts = [np.ascontiguousarray(v, dtype=float) for v in (pf, pb, lf, lb)]  # held through the call
+    cpf, cpb, clf, clb = (address(v, name, _F8, 3) for name, v in zip(("pf", "pb", "lf", "lb"), consts))
     z_end = np.empty(n)
     zs = np.empty((steps, n))
     As = np.zeros((steps, n, n))
@@ -147,7 +146,6 @@ def period_map(phase: float, z0: np.ndarray, steps: int, dt: float, m: int, pf: 
     sel = np.zeros((steps, 2), np.int64)
     dus = np.zeros((steps, n))
     duds = np.zeros((steps, 2))
-    cpf, cpb, clf, clb = (int(v.ctypes.data) for v in consts)
     library().ebvs_period_map(
         float(phase), address(z0, "z0", _F8, n), steps, float(dt), int(m), cpf, cpb, float(a), float(w), float(K),
         float(beta), int(bool(on_reference)), int(bool(sharp)), float(u_max), float(tie_tol), float(high_gain), clf,

@@ -24,21 +24,11 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["period_map", "law_and_gradient", "TIE_Q", "TIE_L", "HIGH_GAIN_ZONE", "SATURATED", "STUCK",
-           "ZERO_VELOCITY"]
+from ebvs_cert.certify.sampled_kernel import HIGH_GAIN_ZONE, SATURATED, STUCK, TIE_L, TIE_Q, ZERO_VELOCITY
 
-#: The median of the x xdot windows has a tie on the orbit.
-TIE_Q = 1
-#: The median of the xdot windows has a tie on the orbit.
-TIE_L = 2
-#: The tanh switch on v_hat is in its high-gain zone.
-HIGH_GAIN_ZONE = 4
-#: The command was clipped at u_max.
-SATURATED = 8
-#: Static friction holds the car inside the window.
-STUCK = 16
-#: A window starts at exactly zero velocity (the map is not defined).
-ZERO_VELOCITY = 32
+__all__ = ["period_map", "law_and_gradient", "_responses", "_peak_rows"]
+
+# the flag bits are the package's own: the oracle sets the same bits as the code it checks
 
 
 @numba.njit(cache=True)
