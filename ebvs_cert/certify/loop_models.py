@@ -184,6 +184,9 @@ class LoopCertificate:
     """Sampled: the motion inside the windows (:func:`~ebvs_cert.certify.between.between_instants`):
     the transient constant for every t (worst over the phases) and the worst-case |x| at every
     instant (at the phase of the radii)."""
+    phase_cover: dict[str, Any] | None = None
+    """Sampled with ``phases="all"``: the cells that prove every phase (:func:`~ebvs_cert.certify.
+    phase_cover.cover_phases`'s summary: counts, the rate, the cells left unproved and why)."""
 
     def to_dict(self) -> dict[str, Any]:
         """The certificate as plain data (the CLI's JSON).
@@ -198,7 +201,8 @@ class LoopCertificate:
                 if self.certified and self.certified_rate is not None else None,
                 "kappa": self.kappa, "status": self.status, "covers": self.covers, "cases": list(self.cases),
                 "iss": self.iss, "notes": list(self.notes), "seconds": self.seconds,
-                "running_phase": self.running_phase, "between_instants": self.between}
+                "running_phase": self.running_phase, "between_instants": self.between,
+                "phase_cover": self.phase_cover}
 
 
 def _iss(setup: Setup, A: np.ndarray, B: np.ndarray, cert: DiscreteCertificate) -> dict[str, Any] | None:
@@ -327,10 +331,11 @@ def certify_sampled_loop(setup: Setup, phases: int | str = DEFAULT_PHASES, media
     ----------
     setup : Setup
         The loop (window ``control.dt``, ``control.switch``, plant, orbit, gain).
-    phases : int or "us"
+    phases : int, "us" or "all"
         Equally spaced phases of the grid in [0, dt) to compute, or ``"us"``: every whole
         microsecond of [0, dt), the phases a runtime on the camera's microsecond time base can
-        run (:func:`~ebvs_cert.certify.phase_scan.phase_grid`).
+        run (:func:`~ebvs_cert.certify.phase_scan.phase_grid`); or ``"all"``: those, and every
+        phase between them proved by cells (:func:`~ebvs_cert.certify.phase_cover.cover_claim`).
     median : int, optional
         Windows in the median; ``setup.control.median`` by default.
     refine : bool
@@ -378,7 +383,7 @@ def certify_sampled_loop(setup: Setup, phases: int | str = DEFAULT_PHASES, media
         if failure is not None:
             raise CertificationError(failure)
         if refine and len(grid) > 1:
-            step = PHASE_QUANTUM if phases == "us" else dt / len(grid)
+            step = PHASE_QUANTUM if phases in ("us", "all") else dt / len(grid)
             worst = min(results, key=lambda p: results[p].rate)
             lo, hi = worst - step, worst + step
             zw = results[worst].orbit.z  # type: ignore[union-attr]  # a block's worst keeps its orbit
@@ -422,7 +427,7 @@ def certify_sampled_loop(setup: Setup, phases: int | str = DEFAULT_PHASES, media
     cert_rate = min(c["certified_rate"] for c in cases) if all_ok else None
     kappa = max(c["kappa"] for c in cases) if all_ok else None
     extra = ", plus the refined worst" if len(cases) > len(grid) else ""
-    if phases == "us":
+    if phases in ("us", "all"):
         covers = (f"every whole-microsecond phase of the window grid in [0, {dt * 1e3:g} ms) ({len(grid)}{extra}): "
                   "every phase a runtime can run whose windows and reference are on the camera's microsecond time "
                   "base; among them phase 0, the one the simulator and the runtime run; between them the rate is "
@@ -437,7 +442,7 @@ def certify_sampled_loop(setup: Setup, phases: int | str = DEFAULT_PHASES, media
     if notes:
         covers += "; the linearisation is not valid where the notes say (ties, stiction, high-gain switch)"
     if all_ok:
-        where = (f"every whole-microsecond phase ({len(grid)}{extra})" if phases == "us" else
+        where = (f"every whole-microsecond phase ({len(grid)}{extra})" if phases in ("us", "all") else
                  "each phase computed")
         status = (f"certified: rate {cert_rate:.6g}/s proved at {where} "
                   f"({cert_rate / exact:.4f} of the worst exact rate {exact:.6g}/s, at phase "
@@ -451,10 +456,22 @@ def certify_sampled_loop(setup: Setup, phases: int | str = DEFAULT_PHASES, media
                   f"the linearised loop alone would be: {status}")
     elif notes:
         status += f"; {len(set(notes))} note(s) on what the model does not cover"
+    cover = None
+    if phases == "all" and all_ok and not notes:  # every phase between the grid's, proved by cells
+        from .phase_cover import cover_claim  # the interval machinery loads only here
+
+        t2 = time.perf_counter()
+        cov, all_ok, covers, said = cover_claim(loop, exact, executor, progress)
+        cover = cov.summary()
+        assert cert_rate is not None and kappa is not None  # all_ok held
+        cert_rate, kappa = (min(cert_rate, cov.rate), max(kappa, cov.kappa)) if all_ok else (None, None)
+        status = (f"certified: {said} ({cert_rate / exact:.4f} of the worst exact rate {exact:.6g}/s, at phase "
+                  f"{worst_phase * 1e3:.3f} ms)" if all_ok else f"not certified: {said}")
+        sec["cover"] = time.perf_counter() - t2
     sec["total"] = time.perf_counter() - t0
     return LoopCertificate("sampled", exact, all_ok and not notes, cert_rate if not notes else None, kappa,
                            status, covers, tuple(cases), iss_out, tuple(dict.fromkeys(notes)), sec,
-                           _running_phase(loop, results), between)
+                           _running_phase(loop, results), between, cover)
 
 
 def _phases_done(done: list[float]) -> str:

@@ -71,8 +71,8 @@ def phase_grid(dt: float, phases: int | str) -> list[float]:
     ----------
     dt : float
         The window [s].
-    phases : int or "us"
-        How many equally spaced phases, or ``"us"``.
+    phases : int, "us" or "all"
+        How many equally spaced phases, or ``"us"`` (``"all"``: the same grid).
 
     Returns
     -------
@@ -82,20 +82,20 @@ def phase_grid(dt: float, phases: int | str) -> list[float]:
     Raises
     ------
     ConfigError
-        If ``phases`` is neither a positive integer nor ``"us"``, or with ``"us"`` the window is
-        not a whole number of microseconds.
+        If ``phases`` is neither a positive integer nor ``"us"`` or ``"all"``, or with those the
+        window is not a whole number of microseconds.
     """
-    if phases == "us":
+    if phases in ("us", "all"):  # "all": the same grid, the phases between proved by cells
         n = dt / PHASE_QUANTUM
         if abs(n - round(n)) > 1e-9 * max(1.0, n):  # rounding of dt's decimal only, not a fraction of a us
-            raise ConfigError(f"phases 'us' needs a window of whole microseconds, got dt = {dt!r} s")
+            raise ConfigError(f"phases {phases!r} needs a window of whole microseconds, got dt = {dt!r} s")
         return [i * PHASE_QUANTUM for i in range(round(n))]
     try:
         count = operator.index(phases) if not isinstance(phases, (bool, str)) else 0
     except TypeError:
         count = 0
     if count < 1:
-        raise ConfigError(f"phases must be a positive integer or 'us', got {phases!r}")
+        raise ConfigError(f"phases must be a positive integer, 'us' or 'all', got {phases!r}")
     return [dt * i / count for i in range(count)]
 
 

@@ -33,12 +33,13 @@ def certify_loop(setup: Setup, model: str, iss: bool, phases: int | str, error_b
         ``plant`` or ``sampled``.
     iss : bool
         Also the worst-case radii.
-    phases : int or "us"
+    phases : int, "us" or "all"
         Phases of the window grid (``sampled``).
     error_bound : str
         ``setup`` or ``theorem1`` (``sampled``'s radii).
     executor : str, optional
-        Where blocks of phases run (``sampled``); None: serial, ``processes`` for ``phases="us"``.
+        Where blocks of phases run (``sampled``); None: serial, ``processes`` for ``phases="us"``
+        and ``"all"``.
 
     Returns
     -------
@@ -47,7 +48,7 @@ def certify_loop(setup: Setup, model: str, iss: bool, phases: int | str, error_b
     if model == "plant":
         return certify_plant_loop(setup, iss=iss)
     if executor is None:
-        executor = "processes" if phases == "us" else "serial"
+        executor = "processes" if phases in ("us", "all") else "serial"
     return certify_sampled_loop(setup, phases=phases, iss=iss, error_bound=error_bound, executor=executor)
 
 
@@ -89,8 +90,8 @@ def check_phase_options(setup: Setup, args: argparse.Namespace) -> None:
     """
     if getattr(args, "executor", None):
         parse_executor_spec(args.executor)
-    if getattr(args, "phases", None) == "us":
-        phase_grid(setup.control.dt, "us")
+    if getattr(args, "phases", None) in ("us", "all"):
+        phase_grid(setup.control.dt, args.phases)
 
 
 def cmd_certify_loop(args: argparse.Namespace) -> int:
@@ -170,6 +171,11 @@ def print_loop_table(out: dict[str, Any]) -> None:
     if b:
         print(f"inside the windows       kappa {_g(b['kappa'])} (every t, not only the window instants)"
               + (f"; |x| <= {b['position_upper']:.4g} m at every instant" if b.get("position_upper") else ""))
+    cov = out.get("phase_cover")
+    if cov:
+        print(f"every phase             {cov['proved_cells']} cells proved, rate >= {_g(cov['rate'])} /s, "
+              f"kappa {_g(cov['kappa'])}" + (f"; {len(cov['unproved'])} cell(s) of {cov['unproved_width'] * 1e9:.3g} "
+                                             "ns left out" if cov["unproved"] else ""))
     for n in out["notes"][:5]:
         print(f"note: {n}")
     print(f"covers: {out['covers']}")

@@ -71,13 +71,15 @@ def _int_at_least(lo: int, what: str = "") -> Any:
 
 
 def _phases(text: str) -> int | str:
-    """``--phases``: a whole number >= 1 or ``us`` (every whole microsecond of the window)."""
-    if text == "us":
+    """``--phases``: a whole number >= 1, ``us`` (every whole microsecond of the window) or ``all``
+    (those, and every phase between them, proved by cells)."""
+    if text in ("us", "all"):
         return text
     try:
         return _int_at_least(1)(text)
     except argparse.ArgumentTypeError as exc:
-        raise argparse.ArgumentTypeError(f"{exc} (or 'us': every whole-microsecond phase)") from None
+        raise argparse.ArgumentTypeError(f"{exc} (or 'us': every whole-microsecond phase; 'all': every "
+                                         "phase)") from None
 
 
 _phases.__name__ = "phases"
@@ -206,11 +208,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--phases", type=_phases, default=8,
                    help="phases of the window grid computed for --model sampled: N equally spaced (default 8), "
                         "or 'us': every whole microsecond of the window (5000 at 5 ms), the phases a runtime on "
-                        "the camera's microsecond time base can run; with --executor processes (the default "
-                        "for 'us') about half a minute on two cores")
+                        "the camera's microsecond time base can run (with --executor processes, the default "
+                        "for 'us', about ten seconds on two cores); or 'all': every phase, those and the ones "
+                        "between them, proved cell by cell (a few minutes on two cores)")
     s.add_argument("--executor", default=None, metavar="SPEC",
                    help="where blocks of --model sampled's phases run: serial, processes[:N], dask-local[:N] "
-                        "or dask:ADDRESS (default: serial, processes for --phases us)")
+                        "or dask:ADDRESS (default: serial, processes for --phases us and all)")
     s.add_argument("--error-bound", choices=("setup", "theorem1"), default="setup",
                    help="per-window error bound of --model sampled's radii: setup ([iss] eps_q, eps_l, e.g. "
                         "measured by calibrate) or theorem1 (Theorem 1 over the orbit's envelope plus the count "

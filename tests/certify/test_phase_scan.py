@@ -22,7 +22,7 @@ def test_the_microsecond_grid():
     assert g == sorted(set(g))
     assert phase_scan.phase_grid(0.005, 3) == [0.0, 0.005 / 3, 0.01 / 3]
     for bad in (0, -2, "x", True, 2.5):
-        with pytest.raises(ConfigError, match="positive integer or 'us'"):
+        with pytest.raises(ConfigError, match="positive integer, 'us' or 'all'"):
             phase_scan.phase_grid(0.005, bad)
     with pytest.raises(ConfigError, match="whole microseconds"):
         phase_scan.phase_grid(0.0050005, "us")

@@ -1,0 +1,246 @@
+"""Every phase of the window grid proved: cells of phases, halved where a proof fails.
+
+:func:`cover_phases` runs :func:`~ebvs_cert.certify.phase_cells.prove_cells` over the cells
+[phi_i, phi_{i+1}] of a grid of anchors (the last up to ``end``: the grid's phases wrap at dt),
+a batch of consecutive cells at a time (one Green's function per batch), and halves a cell
+that is not proved, or proved below ``target``, until ``min_width``. What stays unproved is
+reported with its reason: a cell where a window's instant meets a velocity reversal (the
+orbit starts a window at zero velocity) or a median's selection changes cannot be proved,
+since the loop's linearisation jumps there; the halving isolates such phases in cells of
+``min_width``.
+
+Blocks of consecutive cells run where ``executor`` says (:func:`~ebvs_cert.executor.map_tasks`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from ..exceptions import CertificationError, ConfigError
+from ..executor import ExecutorSpec, map_tasks, parse_executor_spec
+from ..setup import Plant, Setup
+from .phase_cells import CellProof, prove_cells
+from .sampled import SampledLoop
+
+__all__ = ["PhaseCover", "cover_phases", "BATCH", "MIN_WIDTH"]
+
+#: Cells proved together (one Green's function, one pass of the models over all their windows).
+BATCH = 24
+#: Cells are halved down to this width [s].
+MIN_WIDTH = 1e-9
+#: Grid cells per block when blocks are shared out among workers.
+BLOCK_CELLS = 250
+
+
+@dataclass(frozen=True)
+class PhaseCover:
+    """The cells that cover the phases [start, end) of the window grid and what each proved."""
+
+    cells: tuple[CellProof, ...]
+    """Every cell at its final split, in phase order."""
+    start: float
+    """The first phase covered [s]."""
+    end: float
+    """The end of the last cell [s]."""
+
+    @property
+    def proved(self) -> tuple[CellProof, ...]:
+        """The proved cells."""
+        return tuple(c for c in self.cells if c.proved)
+
+    @property
+    def unproved(self) -> tuple[CellProof, ...]:
+        """The cells left unproved at the least width."""
+        return tuple(c for c in self.cells if not c.proved)
+
+    @property
+    def rate(self) -> float:
+        """The least rate proved over the proved cells (nan if none)."""
+        r = [c.rate for c in self.proved]
+        return min(r) if r else math.nan
+
+    @property
+    def kappa(self) -> float:
+        """The largest transient constant over the proved cells (nan if none)."""
+        k = [c.kappa for c in self.proved]
+        return max(k) if k else math.nan
+
+    @property
+    def unproved_width(self) -> float:
+        """Total width of the unproved cells [s]."""
+        return float(sum(c.hi - c.lo for c in self.unproved))
+
+    @property
+    def complete(self) -> bool:
+        """Whether every phase of [start, end] lies in a proved cell."""
+        return not self.unproved and bool(self.cells)
+
+    def summary(self) -> dict[str, Any]:
+        """The cover in plain data: counts, the rate, the unproved cells with their reasons.
+
+        Returns
+        -------
+        dict
+        """
+        return {"start": self.start, "end": self.end, "cells": len(self.cells), "proved_cells": len(self.proved),
+                "rate": self.rate, "kappa": self.kappa, "complete": self.complete,
+                "unproved_width": self.unproved_width,
+                "unproved": [{"lo": c.lo, "hi": c.hi, "why": c.status} for c in self.unproved]}
+
+
+def _anchor(loop: SampledLoop, phase: float, z0: Any) -> Any:
+    return loop.analyse(phase, z0=z0)
+
+
+def _run(loop: SampledLoop, edges: Sequence[float], target: float, min_width: float,
+         progress: Callable[[str], None] | None = None) -> list[CellProof]:
+    """The cells between consecutive edges, proved in batches, halved where they fail."""
+    queue = [(edges[i], edges[i + 1], None) for i in range(len(edges) - 1)]
+    done: list[CellProof] = []
+    z0 = None
+    while queue:
+        batch, queue = queue[:BATCH], queue[BATCH:]
+        orbs, widths = [], []
+        for lo, hi, seed in batch:
+            try:
+                orb = _anchor(loop, lo, seed if seed is not None else z0)
+            except CertificationError as exc:
+                done.append(CellProof(lo, hi, False, math.nan, math.nan, math.nan, f"no orbit at the anchor: {exc}"))
+                continue
+            z0 = orb.z[0].copy()
+            orbs.append(orb)
+            widths.append(hi - lo)
+        proofs = prove_cells(loop, orbs, widths) if orbs else []
+        split = []
+        for orb, c in zip(orbs, proofs):
+            if not c.proved and ("does not map into itself" in c.status or "too far from the Green" in c.status):
+                c = prove_cells(loop, [orb], [c.hi - c.lo])[0]  # its own Green's function
+            if (c.proved and c.rate >= target) or (c.hi - c.lo) / 2 < min_width:
+                done.append(c)
+            else:
+                mid = c.lo + (c.hi - c.lo) / 2
+                split += [(c.lo, mid, orb.z[0]), (mid, c.hi, orb.z[0])]
+        queue = split + queue
+        if progress:
+            progress(f"{len(done)} cells done, {len(queue)} to go")
+    done.sort(key=lambda c: c.lo)
+    return done
+
+
+def _block(item: tuple[Setup, int, bool, Plant | None, Sequence[float], float, float]) -> list[CellProof]:
+    setup, median, sharp_law, law_plant, edges, target, min_width = item
+    return _run(SampledLoop(setup, median=median, sharp_law=sharp_law, law_plant=law_plant), edges, target, min_width)
+
+
+def cover_phases(loop: SampledLoop, grid: Sequence[float], end: float, target: float = 0.0,
+                 min_width: float = MIN_WIDTH, executor: ExecutorSpec = None,
+                 progress: Callable[[str], None] | None = None) -> PhaseCover:
+    """Prove the orbit and the rate for every phase in [grid[0], end].
+
+    Parameters
+    ----------
+    loop : SampledLoop
+        The loop.
+    grid : sequence of float
+        The cells' anchors, increasing (e.g. :func:`~ebvs_cert.certify.phase_scan.phase_grid`).
+    end : float
+        The last cell's end [s] (dt: the window grid's phases wrap there).
+    target : float
+        A proved cell whose rate is below this [1/s] is halved too (to tighten the least rate).
+    min_width : float
+        Cells are halved down to this width [s].
+    executor : str, Executor or Runner, optional
+        Where blocks of cells run (:func:`~ebvs_cert.executor.map_tasks`); None: this process.
+    progress : callable, optional
+        Called with a short text after each batch (serial) or block.
+
+    Returns
+    -------
+    PhaseCover
+
+    Raises
+    ------
+    ConfigError
+        If the grid is empty or not increasing below ``end``.
+    """
+    edges = [float(g) for g in grid] + [float(end)]
+    if len(edges) < 2 or any(b <= a for a, b in zip(edges, edges[1:])):
+        raise ConfigError("the phases of a cover must increase and end below its end")
+    if not (min_width > 0):
+        raise ConfigError(f"min_width must be positive, got {min_width!r}")
+    if executor is None or (isinstance(executor, str) and parse_executor_spec(executor)[0] == "serial"):
+        return PhaseCover(tuple(_run(loop, edges, target, min_width, progress)), edges[0], edges[-1])
+    blocks = [edges[i:i + BLOCK_CELLS + 1] for i in range(0, len(edges) - 1, BLOCK_CELLS)]
+    items = [(loop.setup, loop.median, loop.sharp_law, loop.law_plant, b, target, min_width) for b in blocks]
+
+    def tick(done: int, total: int) -> None:
+        if progress and done:
+            progress(f"{done} of {total} blocks of cells")
+
+    parts = map_tasks(_block, items, executor=executor, progress=tick)
+    cells = sorted((c for part in parts for c in part), key=lambda c: c.lo)
+    return PhaseCover(tuple(cells), edges[0], edges[-1])
+
+
+#: The cover's anchors: every COVER_STEP of [0, dt) (cells that wide, halved where needed) [s].
+COVER_STEP = 2e-6
+#: A cell proved below this fraction of the worst exact rate is halved (the claim kept tight).
+TARGET_FRACTION = 0.999
+#: The reason of an unproved cell the certificate may leave out: the orbit starts a window at
+#: zero velocity at a phase inside it (the linearisation is not defined at that phase).
+EXCLUDABLE = "zero velocity"
+
+
+def cover_claim(loop: SampledLoop, exact: float, executor: ExecutorSpec = None,
+                progress: Callable[[str], None] | None = None) -> tuple[PhaseCover, bool, str, str]:
+    """The cover of every phase [0, dt) of a sampled loop, and what it lets the certificate claim.
+
+    Parameters
+    ----------
+    loop : SampledLoop
+        The loop.
+    exact : float
+        The worst exact rate over the phases computed (cells proved below ``TARGET_FRACTION``
+        of it are halved).
+    executor : str, Executor or Runner, optional
+        Where blocks of cells run.
+    progress : callable, optional
+        Called with a short text now and then.
+
+    Returns
+    -------
+    cover : PhaseCover
+    ok : bool
+        Whether every phase is proved but cells of at most twice ``MIN_WIDTH`` where a window's
+        instant meets the orbit's velocity reversal.
+    covers : str
+        What the claim covers.
+    status : str
+        What was proved, or why not.
+    """
+    dt = loop.setup.control.dt
+    count = max(1, math.ceil(dt / COVER_STEP - 1e-9))
+    cov = cover_phases(loop, [i * COVER_STEP for i in range(count)], dt, target=TARGET_FRACTION * exact,
+                       executor=executor, progress=progress)
+    left = cov.unproved
+    ok = bool(cov.proved) and all(EXCLUDABLE in c.status and c.hi - c.lo <= 2 * MIN_WIDTH for c in left)
+    span = f"[0, {dt * 1e3:g} ms)"
+    if not left:
+        where = f"every phase of the window grid in {span}"
+    else:
+        at = ", ".join(f"{0.5 * (c.lo + c.hi) * 1e3:.7f}" for c in left[:6]) + (", ..." if len(left) > 6 else "")
+        where = (f"every phase of the window grid in {span} but {len(left)} cell(s) of "
+                 f"{cov.unproved_width * 1e9:.3g} ns in all, at {at} ms")
+    covers = (f"{where}: {len(cov.proved)} cells, each proved whole (a tube holding the orbit of every phase of "
+              "the cell, and a bound of the lifted monodromy's spectral radius over it)")
+    if left:
+        covers += ("; at the cells left out a window's instant meets the orbit's velocity reversal (the orbit "
+                   "starts a window at zero velocity there, where the loop's linearisation is not defined)"
+                   if ok else f"; not proved: {left[0].status}")
+    status = (f"rate {cov.rate:.6g}/s proved for {where}" if ok else
+              f"not proved for every phase: {len(left)} cell(s) of {cov.unproved_width:.3g} s unproved "
+              f"({left[0].status})" if left else f"rate {cov.rate:.6g}/s proved for {where}")
+    return cov, ok, covers, status

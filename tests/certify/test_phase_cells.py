@@ -1,0 +1,126 @@
+"""The rate proved for every phase of a cell of the window grid, checked against the exact rate
+(the lifted monodromy's spectral radius from the compiled period map) at phases inside the cells,
+and the cells that must not be proved (a window's instant at a velocity reversal)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ebvs_cert.certify import phase_cover
+from ebvs_cert.certify.cell_bounds import Preconditioner, monodromy_bound
+from ebvs_cert.certify.phase_cells import prove_cells
+from ebvs_cert.certify.phase_cover import cover_phases
+from ebvs_cert.certify.sampled import SampledLoop
+from ebvs_cert.exceptions import ConfigError
+
+RNG = np.random.default_rng(7)
+
+
+@pytest.fixture(scope="module")
+def loop():
+    from ebvs_cert.setup import paper_setup
+    return SampledLoop(paper_setup())
+
+
+def _exact_rates_inside(loop, cell, count):
+    z0 = loop.analyse(cell.lo).z[0]
+    out = []
+    for ph in np.sort(RNG.uniform(cell.lo, cell.hi, size=count)).tolist() + [cell.hi]:
+        orb = loop.analyse(ph, z0=z0)
+        z0 = orb.z[0]
+        out.append(orb.rate)
+    return out
+
+
+@pytest.mark.parametrize("phase", [0.00414, 0.001, 0.0, 0.004999])
+def test_a_proved_cell_holds_at_every_phase_sampled_inside(loop, phase):
+    # near the worst phase, a flat stretch, and the tanh switch's steep zone on both sides of 0
+    orb = loop.analyse(phase)
+    c = prove_cells(loop, [orb], [1e-6])[0]
+    assert c.proved, c.status
+    assert 0.97 * orb.rate < c.rate <= orb.rate
+    assert all(r >= c.rate for r in _exact_rates_inside(loop, c, 6))
+    assert math.isfinite(c.kappa) and c.kappa >= 1 and c.tube < 1e-7
+
+
+def test_near_the_worst_phase_the_proof_is_tight(loop):
+    orb = loop.analyse(0.00414)
+    c = prove_cells(loop, [orb], [1e-6])[0]
+    assert c.rate > 0.999 * orb.rate
+
+
+def test_a_window_instant_at_the_reversal_is_never_proved(loop):
+    # between 2.470 and 2.471 ms a window's instant crosses the orbit's velocity reversal: the
+    # linearisation jumps there (the exact rate moves by 0.015/s), so no cell across it is proved
+    a, b = loop.analyse(0.00247), loop.analyse(0.002471)
+    assert abs(a.rate - b.rate) > 0.01
+    c = prove_cells(loop, [a], [1e-6])[0]
+    assert not c.proved and "zero velocity" in c.status and math.isnan(c.rate)
+
+
+def test_cells_proved_together_equal_cells_proved_alone(loop):
+    orbs = [loop.analyse(0.0033 + i * 1e-6) for i in range(3)]
+    together = prove_cells(loop, orbs, [1e-6] * 3)
+    for o, t in zip(orbs, together):
+        alone = prove_cells(loop, [o], [1e-6], pre=Preconditioner.of(o.A))[0]
+        assert t.proved and alone.proved
+        assert t.rate == pytest.approx(alone.rate, rel=1e-6)
+
+
+def test_bad_widths_are_refused_cell_by_cell(loop):
+    orb = loop.analyse(0.0033)
+    out = prove_cells(loop, [orb, orb], [0.0, 1e-6])
+    assert not out[0].proved and "positive" in out[0].status and out[1].proved
+
+
+def test_the_monodromy_bound_is_above_every_spectral_radius():
+    # random matrices with a dominant real eigenvalue: the bound holds for every delta and E sampled
+    for _ in range(40):
+        n = 4
+        Q = RNG.normal(size=(n, n))
+        M0 = Q @ np.diag([0.9, 0.3, -0.2, 0.05]) @ np.linalg.inv(Q)
+        M1 = RNG.normal(size=(n, n))
+        h, R = 1e-3, 1e-4
+        got = monodromy_bound(M0, M1, h, R, float(np.linalg.norm(M1, 2)))
+        assert not isinstance(got, str)
+        b, c = got
+        assert b >= 0.9
+        for _ in range(20):
+            E = RNG.normal(size=(n, n))
+            E *= RNG.uniform(0, R) / np.linalg.norm(E, 2)
+            M = M0 + RNG.uniform(0, h) * M1 + E
+            assert max(abs(np.linalg.eigvals(M))) <= b
+            for q in (1, 3, 10):
+                assert np.linalg.norm(np.linalg.matrix_power(M, q), 2) <= c * b ** q * (1 + 1e-9)
+
+
+def test_a_complex_dominant_pair_is_refused():
+    M0 = np.array([[0.5, -0.5], [0.5, 0.5]])
+    assert isinstance(monodromy_bound(M0, np.zeros((2, 2)), 0.0, 0.0, 0.0), str)
+
+
+def test_the_cover_isolates_the_reversal_and_proves_the_rest(loop, monkeypatch):
+    monkeypatch.setattr(phase_cover, "BATCH", 4)
+    grid = [0.002469, 0.00247, 0.002471]
+    cov = cover_phases(loop, grid, 0.002472, min_width=4e-9)
+    assert not cov.complete and len(cov.unproved) == 1
+    bad = cov.unproved[0]
+    # halved while a half is at least min_width wide: the last cell is under twice that
+    assert bad.hi - bad.lo < 8e-9 and 0.00247 < bad.lo < 0.002471 and "zero velocity" in bad.status
+    assert cov.unproved_width < 8e-9 and isinstance(bad.lo, float)
+    # the proved cells tile the rest of [grid[0], end] without gaps or overlaps
+    cells = cov.cells
+    assert cells[0].lo == grid[0] and cells[-1].hi == 0.002472
+    assert all(a.hi == b.lo for a, b in zip(cells, cells[1:]))
+    exact = [loop.analyse(p).rate for p in (0.0024695, 0.0024705, 0.0024715)]
+    assert cov.rate <= min(exact) and cov.rate > 0.97 * min(exact)
+
+
+def test_the_cover_refuses_a_bad_grid(loop):
+    with pytest.raises(ConfigError, match="increase"):
+        cover_phases(loop, [0.002, 0.001], 0.003)
+    with pytest.raises(ConfigError, match="min_width"):
+        cover_phases(loop, [0.001], 0.002, min_width=0.0)
