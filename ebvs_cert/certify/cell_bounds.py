@@ -98,16 +98,20 @@ class Preconditioner:
                  + 4 * n * EPS * float(np.linalg.norm(X, "fro")) * (1 + float(np.linalg.norm(M, "fro"))))
         if not theta < 0.5:
             raise ArithmeticError(f"I - M is singular to working accuracy (residual {theta:.3g})")
-        nX = float(np.linalg.norm(X, 2))
+        # computed norms, rounded up (their own floating-point error is a few n EPS relative)
+        up = 1 + 16 * n * EPS
+        nX = float(np.linalg.norm(X, 2)) * up
         e_X = nX * theta / (1 - theta)
-        nU = float(np.linalg.norm(U, axis=(1, 2), ord=2).max())
-        nV = float(np.linalg.norm(V, axis=(1, 2), ord=2).max())
+        nU = float(np.linalg.norm(U, axis=(1, 2), ord=2).max()) * up
+        nV = float(np.linalg.norm(V, axis=(1, 2), ord=2).max()) * up
         UXV = (U[:N] @ X).reshape(N * n, n) @ V.transpose(1, 0, 2).reshape(n, N * n)
         gamma = np.abs(S.transpose(0, 2, 1, 3).reshape(N * n, N * n) + UXV)
+        # the last products' rounding: gamma times |U||X||V| (not |U X V|: cancellation)
+        absUXV = (np.abs(U[:N]) @ np.abs(X)).reshape(N * n, n) @ np.abs(V).transpose(1, 0, 2).reshape(n, N * n)
         sigma = (e_prod * (1 + (nX + e_X) * (nV + e_prod) + nU * (nX + e_X)) + (nU + e_prod) * e_X * (nV + e_prod)
-                 + 4 * n * n * EPS * float(np.abs(UXV).max()))
+                 + 4 * n * n * EPS * float(absUXV.max()))
         gamma += sigma
-        kappa = float(max(np.linalg.norm(S, axis=(2, 3)).max(), nU, nV, 1.0)) + e_prod
+        kappa = float(max(np.linalg.norm(S, axis=(2, 3)).max() * up, nU, nV, 1.0)) + e_prod
         return cls(A, gamma, kappa)
 
     def apply(self, v: np.ndarray) -> np.ndarray:
@@ -214,15 +218,16 @@ def monodromy_bound(M0: np.ndarray, M1: np.ndarray, h: float, R: float, nM1: flo
         np.linalg.norm(np.abs(Y) @ np.abs(Z), "fro"))
     if not th < 0.5:
         return "the eigenvector basis is not invertible to working accuracy"
-    nY, nZ = float(np.linalg.norm(Y, 2)), float(np.linalg.norm(Z, 2))
+    up = 1 + 16 * n * EPS  # computed norms, rounded up
+    nY, nZ = float(np.linalg.norm(Y, 2)) * up, float(np.linalg.norm(Z, 2)) * up
     nZe = nZ / (1 - th)                                 # ||Y^{-1}||, Y^{-1} = Z (Y Z)^{-1}
     nM = float(np.linalg.norm(M0, 2)) * (1 + 4 * n * EPS) + h * nM1 + R
     d = nY * R * nZe + nY * nM * nZ * th / (1 - th)    # ||K - Y (M0 + delta M1) Z||_2
     L0, L1 = Y @ M0 @ Z, Y @ M1 @ Z
     err0 = 8 * n * EPS * float(np.linalg.norm(np.abs(Y) @ np.abs(M0) @ np.abs(Z), "fro"))
     err1 = 8 * n * EPS * float(np.linalg.norm(np.abs(Y) @ np.abs(M1) @ np.abs(Z), "fro"))
-    l0 = float(np.linalg.norm(L0, 2)) + err0
-    l1 = float(np.linalg.norm(L1, 2)) + err1
+    l0 = float(np.linalg.norm(L0, 2)) * up + err0
+    l1 = float(np.linalg.norm(L1, 2)) * up + err1
     ell = l0 + h * l1
     best: tuple[float, float] | None = None
     Lp = [np.eye(n)]

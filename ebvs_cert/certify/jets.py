@@ -152,7 +152,16 @@ def _apply(x: Any, name: str, ufunc: Any) -> Any:
 
 
 def exp(x: Any) -> Any:
-    """e^x of a float, array, Interval or Jet."""
+    """e^x of a float, array, Interval, Taylor model or Jet.
+
+    Parameters
+    ----------
+    x : float, array, Interval, TM or Jet
+
+    Returns
+    -------
+    same type as x
+    """
     if isinstance(x, Jet):
         e = exp(x.v)
         return type(x)(e, x.d * e)
@@ -160,14 +169,32 @@ def exp(x: Any) -> Any:
 
 
 def log(x: Any) -> Any:
-    """ln x of a float, array, Interval or Jet."""
+    """ln x of a float, array, Interval, Taylor model or Jet.
+
+    Parameters
+    ----------
+    x : float, array, Interval, TM or Jet
+
+    Returns
+    -------
+    same type as x
+    """
     if isinstance(x, Jet):
         return type(x)(log(x.v), x.d / x.v)
     return _apply(x, "log", np.log)
 
 
 def tanh(x: Any) -> Any:
-    """tanh x of a float, array, Interval or Jet."""
+    """tanh x of a float, array, Interval, Taylor model or Jet.
+
+    Parameters
+    ----------
+    x : float, array, Interval, TM or Jet
+
+    Returns
+    -------
+    same type as x
+    """
     if isinstance(x, Jet):
         th = tanh(x.v)
         return type(x)(th, x.d * (1.0 - sqr(th)))
@@ -175,21 +202,48 @@ def tanh(x: Any) -> Any:
 
 
 def sin(x: Any) -> Any:
-    """sin x of a float, array, Interval or Jet."""
+    """sin x of a float, array, Interval, Taylor model or Jet.
+
+    Parameters
+    ----------
+    x : float, array, Interval, TM or Jet
+
+    Returns
+    -------
+    same type as x
+    """
     if isinstance(x, Jet):
         return type(x)(sin(x.v), x.d * cos(x.v))
     return _apply(x, "sin", np.sin)
 
 
 def cos(x: Any) -> Any:
-    """cos x of a float, array, Interval or Jet."""
+    """cos x of a float, array, Interval, Taylor model or Jet.
+
+    Parameters
+    ----------
+    x : float, array, Interval, TM or Jet
+
+    Returns
+    -------
+    same type as x
+    """
     if isinstance(x, Jet):
         return type(x)(cos(x.v), -(x.d * sin(x.v)))
     return _apply(x, "cos", np.cos)
 
 
 def sqr(x: Any) -> Any:
-    """x^2 of a float, array, Interval or Jet (an interval's square without x * x's dependency)."""
+    """x^2 of a float, array, Interval, Taylor model or Jet (an interval's without x * x's dependency).
+
+    Parameters
+    ----------
+    x : float, array, Interval, TM or Jet
+
+    Returns
+    -------
+    same type as x
+    """
     if isinstance(x, Jet):
         return type(x)(sqr(x.v), x.d * (x.v * 2.0))
     if isinstance(x, (Interval, TM)):
@@ -198,19 +252,46 @@ def sqr(x: Any) -> Any:
 
 
 def value_of(x: Any) -> Any:
-    """The value at the bottom of a jet (a float array or an Interval)."""
+    """The value at the bottom of a jet (a float array, an Interval or a Taylor model).
+
+    Parameters
+    ----------
+    x : any
+
+    Returns
+    -------
+    float array, Interval or TM
+    """
     while isinstance(x, Jet):
         x = x.v
     return x
 
 
 def is_interval(x: Any) -> bool:
-    """Whether x (or the value at the bottom of a jet) is an Interval or a Taylor model (an enclosure)."""
+    """Whether x (or the value at the bottom of a jet) is an Interval or a Taylor model (an enclosure).
+
+    Parameters
+    ----------
+    x : any
+
+    Returns
+    -------
+    bool
+    """
     return isinstance(value_of(x), (Interval, TM))
 
 
 def bounds(x: Any) -> tuple[np.ndarray, np.ndarray]:
-    """(lo, hi) of x's value: the interval's ends, or the float array twice."""
+    """(lo, hi) of x's value: the interval's (or model's range's) ends, or the float array twice.
+
+    Parameters
+    ----------
+    x : any
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+    """
     v = value_of(x)
     if isinstance(v, TM):
         v = v.range()
@@ -267,7 +348,7 @@ def select(true: np.ndarray, false: np.ndarray, a: Any, b: Any) -> Any:
     return out
 
 
-def median(ws: Sequence[Any]) -> tuple[Any, np.ndarray]:
+def median(ws: Sequence[Any], force: np.ndarray | None = None) -> tuple[Any, np.ndarray]:
     """The median of m values (m odd) per entry, and which of them it may be.
 
     Over floats the median is the middle element of a stable sort (the kernel's choice), and
@@ -280,12 +361,15 @@ def median(ws: Sequence[Any]) -> tuple[Any, np.ndarray]:
     ----------
     ws : sequence of float arrays, Intervals or Jets
         The m values, each of one shape S.
+    force : numpy.ndarray of int, optional
+        (S,): where >= 0, the value taken as the median (one of the candidates: the branch of a
+        map whose selection the caller enumerates); -1 leaves the entry free.
 
     Returns
     -------
     value : float array, Interval or Jet
     candidates : numpy.ndarray of bool
-        (m,) + S: which values may be the median.
+        (m,) + S: which values may be the median (before ``force``).
     """
     m = len(ws)
     lo = np.stack([bounds(w)[0] for w in ws])
@@ -309,7 +393,12 @@ def median(ws: Sequence[Any]) -> tuple[Any, np.ndarray]:
         above = (lo[None, :] > hi[:, None]).sum(axis=1)  # [j]: values certainly above w_j
         below = (hi[None, :] < lo[:, None]).sum(axis=1)
         cand = (above <= m // 2) & (below <= m // 2)
-    return _pick(ws, cand, interval=is_interval(ws[0])), cand
+    use = cand
+    if force is not None:
+        f = np.broadcast_to(np.asarray(force), cand.shape[1:])
+        one = np.arange(m).reshape((m,) + (1,) * f.ndim) == f
+        use = np.where(f >= 0, one, cand)
+    return _pick(ws, use, interval=is_interval(ws[0])), cand
 
 
 def _pick(ws: Sequence[Any], cand: np.ndarray, interval: bool) -> Any:

@@ -45,6 +45,7 @@ from .between import between_instants
 from .discrete import DiscreteCertificate, max_discrete_rate
 from .hybrid import PlantLoop
 from .peak_sums import peak_sums
+from .phase_cover import cover_claim
 from .phase_scan import (
     PHASE_QUANTUM,
     RUNNING_PHASE,
@@ -458,13 +459,11 @@ def certify_sampled_loop(setup: Setup, phases: int | str = DEFAULT_PHASES, media
         status += f"; {len(set(notes))} note(s) on what the model does not cover"
     cover = None
     if phases == "all" and all_ok and not notes:  # every phase between the grid's, proved by cells
-        from .phase_cover import cover_claim  # the interval machinery loads only here
-
         t2 = time.perf_counter()
-        cov, all_ok, covers, said = cover_claim(loop, exact, executor, progress)
-        cover = cov.summary()
+        cov, all_ok, cover_rate, covers, said = cover_claim(loop, exact, executor, progress)
+        cover = {**cov.summary(), "claimed_rate": cover_rate}
         assert cert_rate is not None and kappa is not None  # all_ok held
-        cert_rate, kappa = (min(cert_rate, cov.rate), max(kappa, cov.kappa)) if all_ok else (None, None)
+        cert_rate, kappa = (min(cert_rate, cover_rate), max(kappa, cov.kappa)) if all_ok else (None, None)
         status = (f"certified: {said} ({cert_rate / exact:.4f} of the worst exact rate {exact:.6g}/s, at phase "
                   f"{worst_phase * 1e3:.3f} ms)" if all_ok else f"not certified: {said}")
         sec["cover"] = time.perf_counter() - t2

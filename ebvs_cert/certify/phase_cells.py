@@ -25,9 +25,13 @@ every phi of each cell at once (delta = phi - phi_a in [0, h]):
 The defect and the Jacobians are enclosed by second-order Taylor models in delta
 (:mod:`~ebvs_cert.certify.taylor`) of :func:`~ebvs_cert.certify.window_enclosure.window_step`:
 the median's selection and a reversal's window are decided over the whole cell unless a tie
-or a reversal at a window's instant lies inside it. There the bound fails, and nothing is
-claimed: :mod:`~ebvs_cert.certify.phase_cover` halves such cells and reports what stays
-unproved.
+or a reversal at a window's instant lies near it. Where one stays undecided on the tube, the
+tube holds (the map is continuous: its generalised Jacobian is the hull of the branches') and
+the rate is proved branch by branch (:func:`_rate_by_branches`): off the finitely many phases
+where the branch changes, each phase's Jacobians are one branch's; at those phases the
+linearisation is not defined and nothing is claimed. A window that may start at zero velocity
+(a window's instant at the velocity reversal), or a bound that fails, leaves the cell
+unproved: :mod:`~ebvs_cert.certify.phase_cover` halves such cells and reports what stays.
 
 Examples
 --------
@@ -42,6 +46,7 @@ True
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -60,6 +65,8 @@ __all__ = ["CellProof", "prove_cells", "ORDER"]
 
 #: Tries of the tube's self-map, each from twice the last image.
 TUBE_TRIES = 4
+#: The most combinations of undecided branches a cell's rate enumerates.
+MAX_BRANCHES = 16
 #: Order of the monodromy's polynomial in the phase kept exactly (the rest is bounded).
 ORDER = 8
 #: The fewest factors delta A1 + delta^2 A2 of a term of the product past ORDER in delta.
@@ -153,13 +160,13 @@ def _by_cell(bad: np.ndarray, P: int) -> np.ndarray:
     return np.asarray(bad.reshape(P, -1).any(axis=1), dtype=bool)
 
 
-def _jacobians(cs: StepConstants, z, phases, h, y, y2, e, n):
+def _jacobians(cs: StepConstants, z, phases, h, y, y2, e, n, force=None, info=None):
     """The models of the Jacobian d z_{k+1} / d z_k of every window over the tube: (c0, c1, c2, r)
     each (P, N, n, n) (r an Interval of that shape), the cells with an uncovered window and
     those with a kink (a branch of the map undecided on the tube)."""
     P, N = z.shape[:2]
     T, Z = _models(cs, z, phases, h, y, y2, e)
-    out, bad, kinks = window_step(T, variables(Z), cs)  # the instant enters, not as a variable
+    out, bad, kinks = window_step(T, variables(Z), cs, force, info)  # the instant enters, not as a variable
     shape = (P, N, n, n)
 
     def grab(attr: str) -> np.ndarray:
@@ -251,10 +258,47 @@ def prove_cells(loop: SampledLoop, orbs: Sequence[SampledOrbit], widths: Sequenc
         except (ArithmeticError, np.linalg.LinAlgError) as exc:
             fail(live.copy(), f"no Green's function at the anchor ({exc})")
             return [o for o in out if o is not None]
-    # 2. the tube: Gamma (E e + D) <= e on the tube's box
-    e = 2.0 * pre.apply(D)
+    # 2. the tube: Gamma (E e + D) <= e on the tube's box; where a kink's hull keeps it from
+    # mapping into itself, once more about the middle of the Jacobians' ranges (E halved there)
     jac: dict[int, tuple] = {}
-    todo = live.copy()
+    mids: dict[int, np.ndarray] = {}
+    e = 2.0 * pre.apply(D)
+    todo = _tube(cs, z, phases, h, y, y2, D, e, pre, live.copy(), jac, mids, fail, n)
+    for i in np.flatnonzero(todo).tolist():
+        if i not in mids:
+            continue
+        try:
+            pre_i = Preconditioner.of(mids[i])
+        except (ArithmeticError, np.linalg.LinAlgError):
+            continue
+        e[i] = 2.0 * pre_i.apply(D[i][None])[0]
+        one = np.zeros(P, dtype=bool)
+        one[i] = True
+        todo[i] = _tube(cs, z, phases, h, y, y2, D, e, pre_i, one, jac, {}, fail, n)[i]
+    fail(todo, "the tube's box does not map into itself (the orbit moves too far within the cell)",
+         e.max(axis=(1, 2)))
+    # 3. the rate: the monodromy's polynomials of all proved tubes at once, then each bound
+    T_period = loop.setup.orbit.period
+    kap_cells = pre.kappa_of(A)
+    idx = np.array([i for i in np.flatnonzero(live) if not jac[int(i)][4]], dtype=int)
+    if idx.size:
+        C, err = _polynomials(A[idx], np.stack([jac[int(i)][1] for i in idx]), np.stack([jac[int(i)][2] for i in idx]))
+        for q, i in enumerate(idx.tolist()):
+            out[i] = _rate(A[i], jac[i], [c[q] for c in C], err[q], float(h[i]), float(kap_cells[i]), T_period,
+                           float(phases[i]), float(e[i].max()))
+    for i in np.flatnonzero(live).tolist():  # a branch undecided on the tube: each one in turn
+        if out[i] is None:
+            out[i] = _rate_by_branches(cs, A[i], z[i], float(phases[i]), float(h[i]), y[i], y2[i], e[i],
+                                       float(kap_cells[i]), T_period)
+    return [o for o in out if o is not None]
+
+
+def _tube(cs: StepConstants, z, phases, h, y, y2, D, e, pre: Preconditioner, todo: np.ndarray, jac: dict,
+          mids: dict, fail, n: int) -> np.ndarray:
+    """The tube's self-map for the cells in ``todo`` (e updated in place): the proved ones' Jacobian
+    models go into ``jac``; of those with a kink that still fail, the middle of their Jacobians'
+    ranges goes into ``mids``. Returns the cells still to prove."""
+    P = len(todo)
     for _ in range(TUBE_TRIES):
         idx = np.flatnonzero(todo)
         if not idx.size:
@@ -276,18 +320,70 @@ def prove_cells(loop: SampledLoop, orbs: Sequence[SampledOrbit], widths: Sequenc
                      "velocity, stick, or its branch is undecided)", e.max(axis=(1, 2)))
             else:
                 e[i] = 2.0 * img[q]
-    fail(todo, "the tube's box does not map into itself (the orbit moves too far within the cell)",
-         e.max(axis=(1, 2)))
-    # 3. the rate: the monodromy's polynomials of all proved tubes at once, then each bound
-    T_period = loop.setup.orbit.period
-    kap_cells = pre.kappa_of(A)
-    idx = np.flatnonzero(live)
-    if idx.size:
-        C, err = _polynomials(A[idx], np.stack([jac[int(i)][1] for i in idx]), np.stack([jac[int(i)][2] for i in idx]))
-        for q, i in enumerate(idx.tolist()):
-            out[i] = _rate(A[i], jac[i], [c[q] for c in C], err[q], float(h[i]), float(kap_cells[i]), T_period,
-                           float(phases[i]), float(e[i].max()))
-    return [o for o in out if o is not None]
+                if kinkj[q]:
+                    mids[i] = np.asarray(rng.mid[q], dtype=float)
+    return todo
+
+
+def _rate_by_branches(cs: StepConstants, A: np.ndarray, z: np.ndarray, phase: float, h: float, y: np.ndarray,
+                      y2: np.ndarray, e: np.ndarray, kappa: float, T_period: float) -> CellProof:
+    """The rate of a cell whose tube leaves a median's selection or a reversal's window undecided.
+
+    At every phase of the cell off the (finitely many) phases where such a branch changes, each
+    window's map is smooth near the orbit and its Jacobian is one branch's: the branches'
+    combinations are enumerated (at most :data:`MAX_BRANCHES`), each enclosed on the tube with
+    its branch forced, and the rate is the least over them. At the phases where a branch
+    changes, the linearisation is not defined, and nothing is claimed there."""
+    N, n = z.shape
+    one = lambda a: a[None]  # noqa: E731
+    info: dict[str, np.ndarray] = {}
+    _jacobians(cs, one(z), np.array([phase]), np.array([h]), one(y), one(y2), one(e), n, info=info)
+    qc, lc, rv = info["q_cand"].reshape(-1, N), info["l_cand"].reshape(-1, N), info["rev_undecided"].reshape(N)
+    options: list[list[tuple[int, int, int, int]]] = []
+    for k in range(N):
+        qs = np.flatnonzero(qc[:, k]).tolist() if qc[:, k].sum() > 1 else [-1]
+        ls = np.flatnonzero(lc[:, k]).tolist() if lc[:, k].sum() > 1 else [-1]
+        rs = [0, 1] if rv[k] else [-1]
+        if len(qs) * len(ls) * len(rs) > 1:
+            options.append([(k, a, b, c) for a in qs for b in ls for c in rs])
+    combos = list(itertools.product(*options))
+    if not combos or len(combos) > MAX_BRANCHES:
+        return _fail(phase, phase + h, f"{len(combos)} combinations of undecided branches over the cell (at most "
+                     f"{MAX_BRANCHES} are enumerated)", float(e.max()))
+    B = len(combos)
+    force = {key: np.full((B, N), -1, dtype=int) for key in ("q", "l", "rev")}
+    for b, combo in enumerate(combos):
+        for k, a, l_sel, r in combo:
+            force["q"][b, k], force["l"][b, k], force["rev"][b, k] = a, l_sel, r
+    rep = lambda a: np.broadcast_to(a, (B,) + a.shape).copy()  # noqa: E731
+    c0, c1, c2, r, badj, kinkj = _jacobians(cs, rep(z), np.full(B, phase), np.full(B, h), rep(y), rep(y2), rep(e), n,
+                                            force={k: v.reshape(-1) for k, v in force.items()})
+    if badj.any():
+        return _fail(phase, phase + h, "a branch of the tube leaves the model", float(e.max()))
+    # each branch's monodromy about its own Jacobians at delta = 0 (c0: floats), its transitions
+    # bounded from the cell's by the perturbation series
+    shift = np.linalg.norm(c0 - A[None], axis=(2, 3)).sum(axis=1) * (1 + 4 * N * EPS)
+    C, err = _polynomials(c0, c1, c2)
+    proofs = []
+    for b in range(B):
+        s_b = kappa * float(shift[b])
+        if s_b < 0.5:
+            k_b = kappa / (1 - s_b)
+        else:  # the branch's own transitions, all of them
+            try:
+                k_b = Preconditioner.of(c0[b]).kappa
+            except (ArithmeticError, np.linalg.LinAlgError) as exc:
+                return _fail(phase, phase + h, f"no transition bound for a branch ({exc})", float(e.max()))
+        proofs.append(_rate(c0[b], (c0[b], c1[b], c2[b], r[b], bool(kinkj[b])), [c[b] for c in C], err[b], h,
+                            k_b, T_period, phase, float(e.max())))
+    bad = [p for p in proofs if not p.proved]
+    if bad:
+        return bad[0]
+    rate = min(p.rate for p in proofs)
+    return CellProof(phase, phase + h, True, rate, max(p.kappa for p in proofs), float(e.max()),
+                     f"proved: rate {rate:.6g}/s for every phase in [{phase * 1e3:.6f}, {(phase + h) * 1e3:.6f}] ms "
+                     f"off the phases where one of {len(options)} undecided branch(es) changes ({B} combinations "
+                     "enumerated)")
 
 
 def _polynomials(A: np.ndarray, A1: np.ndarray, A2: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
@@ -323,8 +419,9 @@ def _rate(A: np.ndarray, jac: tuple, C: list[np.ndarray], err: np.ndarray, h: fl
     w = (r + (as_interval(c0) - A)).mag        # A_k(delta) - A_k - delta A1_k - delta^2 A2_k, bounded
     if not (np.all(np.isfinite(w)) and np.all(np.isfinite(A1)) and np.all(np.isfinite(A2))):
         return _fail(lo, hi, "the Jacobians' models are not finite", tube)
-    nW = np.linalg.norm(w, axis=(1, 2))        # ||W_k||_2 <= ||w_k||_F
-    nA1, nA2 = np.linalg.norm(A1, axis=(1, 2)), np.linalg.norm(A2, axis=(1, 2))
+    up = 1 + 16 * n * EPS
+    nW = np.linalg.norm(w, axis=(1, 2)) * up   # ||W_k||_2 <= ||w_k||_F
+    nA1, nA2 = np.linalg.norm(A1, axis=(1, 2)) * up, np.linalg.norm(A2, axis=(1, 2)) * up
     s1 = kappa * h * float((nA1 + h * nA2).sum()) * (1 + 4 * N * EPS)
     if not s1 < 0.5:
         return _fail(lo, hi, f"the Jacobians move too much over the cell (kappa h sum ||A1|| = {s1:.3g})", tube)
@@ -336,11 +433,12 @@ def _rate(A: np.ndarray, jac: tuple, C: list[np.ndarray], err: np.ndarray, h: fl
     # the kept orders past the first; the terms of the product past ORDER in delta (each has at
     # least TAIL of the factors delta A1 + delta^2 A2, and those with r factors sum to at most
     # kappa s1^r in norm); the terms with a W; the rounding of C_0 and C_1
-    higher = sum(h ** q * (float(np.linalg.norm(C[q], 2)) + float(err[q])) for q in range(2, ORDER + 1))
+    # (the computed norms rounded up by up)
+    higher = sum(h ** q * (float(np.linalg.norm(C[q], 2)) * up + float(err[q])) for q in range(2, ORDER + 1))
     R = higher + kappa * s1 ** TAIL / (1 - s1) + k1 * sW / (1 - sW) + float(err[0]) + h * float(err[1])
     # where a branch is undecided on the tube the period's map is one of several at each period:
     # only the norm bound (p = 1) holds for their products
-    got = monodromy_bound(C[0], C[1], h, R, float(np.linalg.norm(C[1], 2)) + float(err[1]),
+    got = monodromy_bound(C[0], C[1], h, R, float(np.linalg.norm(C[1], 2)) * up + float(err[1]),
                           powers=1 if kinked else None)
     if isinstance(got, str):
         return _fail(lo, hi, got, tube)

@@ -195,16 +195,21 @@ EXCLUDABLE = "zero velocity"
 
 
 def cover_claim(loop: SampledLoop, exact: float, executor: ExecutorSpec = None,
-                progress: Callable[[str], None] | None = None) -> tuple[PhaseCover, bool, str, str]:
+                progress: Callable[[str], None] | None = None) -> tuple[PhaseCover, bool, float, str, str]:
     """The cover of every phase [0, dt) of a sampled loop, and what it lets the certificate claim.
+
+    The claim is one rate for every phase covered: the least over the proved cells, leaving out
+    the cells that stayed below ``TARGET_FRACTION`` of ``exact`` at the least width (their
+    lower rates are listed). The phases it may leave out and still certify the loop are those
+    of cells where a window's instant meets the orbit's velocity reversal: there the orbit
+    starts a window at zero velocity and the loop's linearisation is not defined.
 
     Parameters
     ----------
     loop : SampledLoop
         The loop.
     exact : float
-        The worst exact rate over the phases computed (cells proved below ``TARGET_FRACTION``
-        of it are halved).
+        The worst exact rate over the phases computed.
     executor : str, Executor or Runner, optional
         Where blocks of cells run.
     progress : callable, optional
@@ -214,8 +219,10 @@ def cover_claim(loop: SampledLoop, exact: float, executor: ExecutorSpec = None,
     -------
     cover : PhaseCover
     ok : bool
-        Whether every phase is proved but cells of at most twice ``MIN_WIDTH`` where a window's
-        instant meets the orbit's velocity reversal.
+        Whether every phase is in a cell proved at the claimed rate but cells of at most twice
+        ``MIN_WIDTH`` where a window's instant meets the velocity reversal.
+    rate : float
+        The rate claimed for every phase covered [1/s] (nan if none).
     covers : str
         What the claim covers.
     status : str
@@ -223,24 +230,55 @@ def cover_claim(loop: SampledLoop, exact: float, executor: ExecutorSpec = None,
     """
     dt = loop.setup.control.dt
     count = max(1, math.ceil(dt / COVER_STEP - 1e-9))
-    cov = cover_phases(loop, [i * COVER_STEP for i in range(count)], dt, target=TARGET_FRACTION * exact,
-                       executor=executor, progress=progress)
-    left = cov.unproved
-    ok = bool(cov.proved) and all(EXCLUDABLE in c.status and c.hi - c.lo <= 2 * MIN_WIDTH for c in left)
+    target = TARGET_FRACTION * exact
+    cov = cover_phases(loop, [i * COVER_STEP for i in range(count)], dt, target=target, executor=executor,
+                       progress=progress)
+    # cells below the target that the halving could not lift (at the least width)
+    weak = [c for c in cov.proved if c.rate < target and c.hi - c.lo < 2 * MIN_WIDTH]
+    weak_ids = {id(c) for c in weak}
+    strong = [c for c in cov.proved if id(c) not in weak_ids]
+    left = sorted(list(cov.unproved) + weak, key=lambda c: c.lo)
+    rate = min((c.rate for c in strong), default=math.nan)
+    ok = bool(strong) and all(EXCLUDABLE in c.status and c.hi - c.lo <= 2 * MIN_WIDTH for c in left)
     span = f"[0, {dt * 1e3:g} ms)"
-    if not left:
-        where = f"every phase of the window grid in {span}"
-    else:
-        at = ", ".join(f"{0.5 * (c.lo + c.hi) * 1e3:.7f}" for c in left[:6]) + (", ..." if len(left) > 6 else "")
-        where = (f"every phase of the window grid in {span} but {len(left)} cell(s) of "
-                 f"{cov.unproved_width * 1e9:.3g} ns in all, at {at} ms")
-    covers = (f"{where}: {len(cov.proved)} cells, each proved whole (a tube holding the orbit of every phase of "
-              "the cell, and a bound of the lifted monodromy's spectral radius over it)")
+    width = float(sum(c.hi - c.lo for c in left))
+    where = f"every phase of the window grid in {span}"
     if left:
-        covers += ("; at the cells left out a window's instant meets the orbit's velocity reversal (the orbit "
-                   "starts a window at zero velocity there, where the loop's linearisation is not defined)"
-                   if ok else f"; not proved: {left[0].status}")
-    status = (f"rate {cov.rate:.6g}/s proved for {where}" if ok else
-              f"not proved for every phase: {len(left)} cell(s) of {cov.unproved_width:.3g} s unproved "
-              f"({left[0].status})" if left else f"rate {cov.rate:.6g}/s proved for {where}")
-    return cov, ok, covers, status
+        places = _places(left)
+        at = ", ".join(f"{lo * 1e3:.7f}" for lo, _ in places[:6]) + (", ..." if len(places) > 6 else "")
+        where += f" but {len(left)} cell(s) of {width * 1e9:.3g} ns in all, at {len(places)} place(s) ({at} ms)"
+    branch = sum(1 for c in strong if "undecided branch" in c.status)
+    covers = (f"{where}: {len(strong)} cells, each proved whole (a tube holding the orbit of every phase of the "
+              "cell, and a bound of the lifted monodromy's spectral radius over it)")
+    if branch:
+        covers += (f"; in {branch} of them a median's selection or a reversal's window changes: the rate there is "
+                   "proved branch by branch, for every phase but those where the branch changes (the linearisation "
+                   "is not defined at those)")
+    zero = [c for c in left if EXCLUDABLE in c.status]
+    if zero:
+        covers += (f"; at {len(zero)} of the cells left out a window's instant meets the orbit's velocity reversal "
+                   "(the orbit starts a window at zero velocity, where the loop's linearisation is not defined)")
+    if weak:
+        covers += (f"; {len(weak)} cell(s) left out are proved only at lower rates, down to "
+                   f"{min(c.rate for c in weak):.6g}/s")
+    other = [c for c in left if id(c) not in weak_ids and EXCLUDABLE not in c.status]
+    if other:
+        why: dict[str, int] = {}
+        for c in other:
+            key = c.status.split(" (")[0]
+            why[key] = why.get(key, 0) + 1
+        covers += f"; {len(other)} cell(s) left out are not proved: " + "; ".join(
+            f"{k} ({v})" for k, v in sorted(why.items(), key=lambda kv: -kv[1]))
+    status = f"rate {rate:.6g}/s proved for {where}"
+    return cov, ok, rate, covers, status
+
+
+def _places(cells: Sequence[CellProof]) -> list[tuple[float, float]]:
+    """The runs of adjacent cells, as (first phase, last phase)."""
+    runs: list[list[float]] = []
+    for c in cells:
+        if runs and abs(runs[-1][1] - c.lo) <= 1e-15:
+            runs[-1][1] = c.hi
+        else:
+            runs.append([c.lo, c.hi])
+    return [(a, b) for a, b in runs]

@@ -111,7 +111,12 @@ class TM:
         return Interval._raw(np.asarray(self.lo, float), np.asarray(self.hi, float))
 
     def poly_range(self) -> Interval:
-        """The range of c1 delta + c2 delta^2 over the domain (without c0 and R)."""
+        """The range of c1 delta + c2 delta^2 over the domain (without c0 and R).
+
+        Returns
+        -------
+        Interval
+        """
         D = self._dom()
         return _iv(self.c1) * D + _iv(self.c2) * D.sqr()
 
@@ -123,6 +128,10 @@ class TM:
         Interval
         """
         return (self.poly_range() + self.r) + self.c0
+
+    def _lagrange(self) -> Interval:
+        """The hull of the range and c0: where the Lagrange remainder's point may lie."""
+        return self.range().hull(_iv(self.c0))
 
     @property
     def _dmag(self) -> np.ndarray:
@@ -213,8 +222,10 @@ class TM:
 
     # ---- functions ----------------------------------------------------------------------
     def _unary(self, f0: Interval, f1: Interval, f2: Interval, f3: Interval) -> TM:
-        """f(x) from enclosures f0, f1, f2 of f, f', f'' at c0 and f3 of f''' over the range:
-        f(x) = f0 + f1 y + f2 y^2 / 2 + f'''(xi) y^3 / 6 with y = x - c0 = c1 delta + c2 delta^2 + R."""
+        """f(x) from enclosures f0, f1, f2 of f, f', f'' at c0 and f3 of f''' over the hull of the
+        range and c0 (the Lagrange point lies between c0 and x; c0 need not be in the range when
+        the domain leaves out 0): f(x) = f0 + f1 y + f2 y^2 / 2 + f'''(xi) y^3 / 6 with
+        y = x - c0 = c1 delta + c2 delta^2 + R."""
         D = self._dom()
         p = self.poly_range()
         y = p + self.r                        # the range of x - c0
@@ -233,49 +244,94 @@ class TM:
         return TM(d0, c1, c2, r + self._err(np.zeros_like(d0), m1, m2), self.lo, self.hi)
 
     def exp(self) -> TM:
-        """e^x."""
+        """e^x.
+
+        Returns
+        -------
+        TM
+        """
         e0 = _iv(self.c0).exp()
-        return self._unary(e0, e0, e0, self.range().exp())
+        return self._unary(e0, e0, e0, self._lagrange().exp())
 
     def log(self) -> TM:
-        """ln x (the whole line where the range reaches 0)."""
+        """ln x (the whole line where the range reaches 0).
+
+        Returns
+        -------
+        TM
+        """
         c = _iv(self.c0)
-        x = self.range()
+        x = self._lagrange()
         inv = 1.0 / c
         return self._unary(c.log(), inv, -inv.sqr(), 2.0 / (x * x.sqr()))
 
     def tanh(self) -> TM:
-        """tanh x."""
+        """tanh x.
+
+        Returns
+        -------
+        TM
+        """
         t0 = _iv(self.c0).tanh()
-        tx = self.range().tanh()
+        tx = self._lagrange().tanh()
         s0, sx = 1.0 - t0.sqr(), 1.0 - tx.sqr()
         return self._unary(t0, s0, t0 * s0 * -2.0, sx * (1.0 - tx.sqr() * 3.0) * -2.0)
 
     def sin(self) -> TM:
-        """sin x."""
+        """sin x.
+
+        Returns
+        -------
+        TM
+        """
         c = _iv(self.c0)
-        return self._unary(c.sin(), c.cos(), -c.sin(), -self.range().cos())
+        return self._unary(c.sin(), c.cos(), -c.sin(), -self._lagrange().cos())
 
     def cos(self) -> TM:
-        """cos x."""
+        """cos x.
+
+        Returns
+        -------
+        TM
+        """
         c = _iv(self.c0)
-        return self._unary(c.cos(), -c.sin(), -c.cos(), self.range().sin())
+        return self._unary(c.cos(), -c.sin(), -c.cos(), self._lagrange().sin())
 
     def reciprocal(self) -> TM:
-        """1 / x (the whole line where the range reaches 0)."""
+        """1 / x (the whole line where the range reaches 0).
+
+        Returns
+        -------
+        TM
+        """
         c = _iv(self.c0)
-        x = self.range()
+        x = self._lagrange()
         inv = 1.0 / c
         inv2 = inv.sqr()
         return self._unary(inv, -inv2, inv * inv2 * 2.0, (1.0 / x.sqr().sqr()) * -6.0)
 
     def sqr(self) -> TM:
-        """x^2."""
+        """x^2.
+
+        Returns
+        -------
+        TM
+        """
         return self * self
 
     # ---- branches -----------------------------------------------------------------------
     def where(self, mask: np.ndarray, other: Any) -> TM:
-        """self where mask, else other (elementwise)."""
+        """self where mask, else other (elementwise).
+
+        Parameters
+        ----------
+        mask : numpy.ndarray of bool
+        other : TM, float, array or Interval
+
+        Returns
+        -------
+        TM
+        """
         b = self._lift(other)
         assert b is not None
         def pick(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -285,7 +341,17 @@ class TM:
         return TM(pick(self.c0, b.c0), pick(self.c1, b.c1), pick(self.c2, b.c2), r, self.lo, self.hi)
 
     def hull_into(self, mask: np.ndarray, base: Any) -> TM:
-        """``base`` with its remainder widened, where mask, to contain self at every delta."""
+        """``base`` with its remainder widened, where mask, to contain self at every delta.
+
+        Parameters
+        ----------
+        mask : numpy.ndarray of bool
+        base : TM, float, array or Interval
+
+        Returns
+        -------
+        TM
+        """
         b = self._lift(base)
         assert b is not None
         z = np.zeros_like(b.c0)

@@ -88,7 +88,8 @@ def _mode(x0: Any, v0: Any, u: Any, h: Any, p: Sequence[np.ndarray]) -> tuple[An
     return x0 + c * (h - one_e / p1) + v0 * (one_e / p1), c * one_e + v0 * (1.0 - one_e)
 
 
-def _flow(x0: Any, v0: Any, u: Any, h: float, cs: StepConstants) -> tuple[Any, Any, np.ndarray, np.ndarray]:
+def _flow(x0: Any, v0: Any, u: Any, h: float, cs: StepConstants, force: np.ndarray | None = None
+          ) -> tuple[Any, Any, np.ndarray, np.ndarray]:
     """The plant over one window with a reversal inside it switching the constants; where the box
     does not decide the window's start mode or may stick; and where it does not decide whether
     the reversal falls inside the window (the map's kink)."""
@@ -115,6 +116,11 @@ def _flow(x0: Any, v0: Any, u: Any, h: float, cs: StepConstants) -> tuple[Any, A
     t_lo, t_hi = bounds(tau)
     inside = opposite & (t_hi < h)
     outside = same | (opposite & (t_lo >= h))
+    undecided = ~(outside | inside)
+    if force is not None:  # the caller's branch where the box leaves it undecided: 0 outside, 1 inside
+        f = np.broadcast_to(np.asarray(force), inside.shape)
+        inside = np.where(undecided & (f == 1), True, inside)
+        outside = np.where(undecided & (f == 0), True, outside)
     cq = (q[1] * u - q[2]) / q[0]
     cq_lo, cq_hi = bounds(cq)
     pushes = np.where(fwd, cq_hi < 0, cq_lo > 0)  # the other mode drives the car on: no stiction
@@ -123,10 +129,11 @@ def _flow(x0: Any, v0: Any, u: Any, h: float, cs: StepConstants) -> tuple[Any, A
     x_b, v_b = _mode(xc, 0.0 * v0, u, h - tau, q)
     # where the box does not decide whether the reversal is inside, the hull of both (the map
     # is continuous there: at tau = h the second piece has zero length)
-    return select(outside, inside, x_a, x_b), select(outside, inside, v_a, v_b), bad, ~(outside | inside)
+    return select(outside, inside, x_a, x_b), select(outside, inside, v_a, v_b), bad, undecided
 
 
-def window_step(t: Any, z: Sequence[Any], cs: StepConstants) -> tuple[list[Any], np.ndarray, np.ndarray]:
+def window_step(t: Any, z: Sequence[Any], cs: StepConstants, force: dict[str, np.ndarray] | None = None,
+                info: dict[str, np.ndarray] | None = None) -> tuple[list[Any], np.ndarray, np.ndarray]:
     """The map of one window from its instant t_k and state z_k = (x, v, x_{k-1}, ..., x_{k-m}).
 
     Parameters
@@ -137,6 +144,14 @@ def window_step(t: Any, z: Sequence[Any], cs: StepConstants) -> tuple[list[Any],
         The n = m + 2 components of the state, each of the shape of ``t``.
     cs : StepConstants
         The loop's constants.
+    force : dict, optional
+        Branches taken where the box leaves them undecided (each an int array of the windows'
+        shape, -1 free): ``"q"`` and ``"l"`` the median's selection of x xdot and xdot, ``"rev"``
+        0 (no reversal inside the window) or 1 (a reversal inside). For a map whose branch at
+        each point is one of those enumerated: the enclosure is then that branch's.
+    info : dict, optional
+        Filled with ``"q_cand"`` and ``"l_cand"`` ((m,) + shape: the medians' candidates) and
+        ``"rev_undecided"`` (whether a reversal may or may not fall inside the window).
 
     Returns
     -------
@@ -147,16 +162,22 @@ def window_step(t: Any, z: Sequence[Any], cs: StepConstants) -> tuple[list[Any],
         at zero velocity, stiction, the sharp law's switch): nothing is claimed there.
     kinks : numpy.ndarray of bool
         Windows where the box does not decide a branch of a continuous map (the median's
-        selection, whether the reversal falls inside the window, the command's limit): the
-        enclosures there are hulls of both branches (of the Jacobian: the generalised one).
+        selection, whether the reversal falls inside the window, the command's limit) and
+        ``force`` does not either: the enclosures there are hulls of both branches (of the
+        Jacobian: the generalised one).
     """
     m, dt, a, w, K = cs.m, cs.dt, cs.a, cs.w, cs.K
     xs = [z[0]] + list(z[2:])  # x_k, x_{k-1}, ..., x_{k-m}
     q = [(sqr(xs[j]) - sqr(xs[j + 1])) / (2 * dt) for j in range(m)]
     ell = [(xs[j] - xs[j + 1]) / dt for j in range(m)]
-    xv, cq = median(q)
-    vh, cl = median(ell)
-    kinks = (cq.sum(axis=0) > 1) | (cl.sum(axis=0) > 1)
+    f = force or {}
+    xv, cq = median(q, f.get("q"))
+    vh, cl = median(ell, f.get("l"))
+    def hulled(cand: np.ndarray, key: str) -> np.ndarray:  # undecided and not forced
+        out = cand.sum(axis=0) > 1
+        return out & ~(np.asarray(f[key]) >= 0) if key in f else out
+
+    kinks = hulled(cq, "q") | hulled(cl, "l")
     wt = t * w
     sn, cn = sin(wt), cos(wt)
     sw = cn if cs.on_reference else vh
@@ -181,5 +202,9 @@ def window_step(t: Any, z: Sequence[Any], cs: StepConstants) -> tuple[list[Any],
         u = select(hi <= um, lo > um, u, um)        # above the limit: held at it
         lo, hi = bounds(u)
         u = select(lo >= -um, hi < -um, u, -um)     # below: at minus it
-    x1, v1, bad, kink = _flow(z[0], z[1], u, dt, cs)
+    x1, v1, bad, kink = _flow(z[0], z[1], u, dt, cs, f.get("rev"))
+    if info is not None:
+        info.update(q_cand=cq, l_cand=cl, rev_undecided=kink)
+    if "rev" in f:
+        kink = kink & ~(np.asarray(f["rev"]) >= 0)
     return [x1, v1, z[0]] + list(z[2:-1]), uncovered | bad, kinks | kink

@@ -87,6 +87,20 @@ def test_taylor_models_enclose_compositions_at_every_delta(h):
                 assert _inside(g(x) - poly, m.r.lo[j], m.r.hi[j]), (h, j, s)
 
 
+def test_taylor_models_on_a_domain_without_zero():
+    # the Lagrange point lies between c0 and x: on [1, 2] c0 = f(0) is outside the model's range
+    d = TM.variable(np.array([1.0, -3.0]), np.array([2.0, -2.5]))
+    for f, g in ((lambda x: x.exp(), mpmath.exp), (lambda x: x.tanh(), mpmath.tanh), (lambda x: x.sin(), mpmath.sin),
+                 (lambda x: (x + 4.0).log(), lambda x: mpmath.log(x + 4)), (lambda x: (x + 4.0).reciprocal(),
+                                                                              lambda x: 1 / (x + 4))):
+        m = f(d)
+        for j, (lo, hi) in enumerate(((1.0, 2.0), (-3.0, -2.5))):
+            for s in np.linspace(0.0, 1.0, 9):
+                x = _mp(lo) + _mp(s) * (_mp(hi) - _mp(lo))
+                poly = _mp(m.c0[j]) + _mp(m.c1[j]) * x + _mp(m.c2[j]) * x * x
+                assert _inside(g(x) - poly, m.r.lo[j], m.r.hi[j]), (j, s)
+
+
 def test_taylor_models_are_second_order_tight():
     # e^{2 delta} over [0, h]: the remainder is of order h^3
     for h in (1e-3, 1e-4):

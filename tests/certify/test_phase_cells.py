@@ -61,6 +61,16 @@ def test_a_window_instant_at_the_reversal_is_never_proved(loop):
     assert not c.proved and "zero velocity" in c.status and math.isnan(c.rate)
 
 
+def test_a_cell_where_a_branch_is_undecided_is_proved_branch_by_branch(loop):
+    # at 2.7674 ms the tube leaves a median's selection undecided: one Jacobian would be the
+    # hull of both selections (too wide to prove anything); each selection's is proved instead
+    orb = loop.analyse(0.0027674)
+    c = prove_cells(loop, [orb], [2e-9])[0]
+    assert c.proved and "undecided branch" in c.status and "2 combinations" in c.status
+    assert 0.97 * orb.rate < c.rate <= orb.rate
+    assert all(r >= c.rate for r in _exact_rates_inside(loop, c, 6))
+
+
 def test_cells_proved_together_equal_cells_proved_alone(loop):
     orbs = [loop.analyse(0.0033 + i * 1e-6) for i in range(3)]
     together = prove_cells(loop, orbs, [1e-6] * 3)
@@ -124,3 +134,56 @@ def test_the_cover_refuses_a_bad_grid(loop):
         cover_phases(loop, [0.002, 0.001], 0.003)
     with pytest.raises(ConfigError, match="min_width"):
         cover_phases(loop, [0.001], 0.002, min_width=0.0)
+
+
+def _cell(lo, hi, rate=0.1, why="proved"):
+    from ebvs_cert.certify.phase_cells import CellProof
+    ok = not math.isnan(rate)
+    return CellProof(lo, hi, ok, rate, 30.0 if ok else math.nan, 1e-11, why)
+
+
+def test_the_claim_leaves_out_only_what_it_says(loop, monkeypatch):
+    # a synthetic cover: what the claim may leave out (a zero-velocity cell of 1 ns) and what not
+    def fake(cells):
+        def cover(lp, grid, end, target=0.0, min_width=1e-9, executor=None, progress=None):
+            return phase_cover.PhaseCover(tuple(cells), 0.0, end)
+        return cover
+
+    good = [_cell(0.0, 0.002, 0.1005), _cell(0.002, 0.002 + 1e-9, math.nan, "a window of the cell may start at "
+                                            "zero velocity or stick"), _cell(0.002 + 1e-9, 0.005, 0.1009)]
+    monkeypatch.setattr(phase_cover, "cover_phases", fake(good))
+    cov, ok, rate, covers, status = phase_cover.cover_claim(loop, 0.1006)
+    assert ok and rate == 0.1005 and "but 1 cell(s) of 1 ns" in status and "zero velocity" in covers
+    # a cell proved only below the target at the least width: left out of the claim, not certified
+    weak = [_cell(0.0, 0.002, 0.1005), _cell(0.002, 0.002 + 1e-9, 0.09), _cell(0.002 + 1e-9, 0.005, 0.1009)]
+    monkeypatch.setattr(phase_cover, "cover_phases", fake(weak))
+    cov, ok, rate, covers, status = phase_cover.cover_claim(loop, 0.1006)
+    assert not ok and rate == 0.1005 and "lower rates, down to 0.09" in covers
+    # a cell the proof failed on for another reason
+    bad = [_cell(0.0, 0.002, 0.1005), _cell(0.002, 0.002 + 1e-9, math.nan, "the tube's box does not map into "
+                                           "itself"), _cell(0.002 + 1e-9, 0.005, 0.1009)]
+    monkeypatch.setattr(phase_cover, "cover_phases", fake(bad))
+    cov, ok, rate, covers, status = phase_cover.cover_claim(loop, 0.1006)
+    assert not ok and "not proved: the tube's box does not map into itself (1)" in covers
+    # everything proved
+    monkeypatch.setattr(phase_cover, "cover_phases", fake([_cell(0.0, 0.005, 0.1004)]))
+    cov, ok, rate, covers, status = phase_cover.cover_claim(loop, 0.1006)
+    assert ok and rate == 0.1004 and status == "rate 0.1004/s proved for every phase of the window grid in [0, 5 ms)"
+
+
+def test_phases_all_carries_the_cover_into_the_certificate(paper, monkeypatch):
+    from ebvs_cert.certify import loop_models
+
+    seen = {}
+
+    def claim(lp, exact, executor=None, progress=None):
+        seen["exact"] = exact
+        cov = phase_cover.PhaseCover((_cell(0.0, 0.005, 0.1001),), 0.0, 0.005)
+        return cov, True, 0.1001, "every phase of the window grid in [0, 5 ms): 1 cells", "rate 0.1001/s proved"
+
+    monkeypatch.setattr(loop_models, "cover_claim", claim)
+    monkeypatch.setattr(loop_models, "phase_grid", lambda dt, phases: [0.0, 0.00414])  # two grid phases only
+    c = loop_models.certify_sampled_loop(paper, phases="all", iss=False, refine=False)
+    assert c.certified and c.certified_rate == 0.1001 and seen["exact"] == c.floquet_rate
+    assert c.phase_cover["claimed_rate"] == 0.1001 and c.to_dict()["phase_cover"]["cells"] == 1
+    assert c.status.startswith("certified: rate 0.1001/s proved") and "every phase" in c.covers
