@@ -105,7 +105,15 @@ def _flow(x0: Any, v0: Any, u: Any, h: float, cs: StepConstants, force: np.ndarr
     # approaches c without crossing zero iff c has the start velocity's sign (or c = 0)
     same = np.where(fwd, c_lo >= 0, c_hi <= 0)
     opposite = np.where(fwd, c_hi < 0, c_lo > 0)
-    bad |= ~(same | opposite)  # c may be zero: may come to rest at the window's end exactly
+    # where |c| (e^{p1 h} - 1) < |v0| a crossing (c of the other sign) would be at
+    # tau = ln(1 - v0 / c) / p1 >= h: the velocity keeps its sign through the window, whatever c's
+    # sign (c near 0: the command balances the friction), and the crossing's model is not needed
+    v_min = np.minimum(np.abs(v_lo), np.abs(v_hi))
+    c_max = np.maximum(np.abs(c_lo), np.abs(c_hi))
+    slow = c_max * np.expm1(p[0] * h) * (1 + 1e-12) < v_min
+    bad |= ~(same | opposite | slow)  # c may be 0 and the crossing may fall inside the window
+    same = same | slow
+    opposite = opposite & ~slow
     x_a, v_a = _mode(x0, v0, u, h, p)
     if not np.any(~same):
         return x_a, v_a, bad, np.zeros_like(bad)
