@@ -30,7 +30,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-__all__ = ["cache_dir", "cache_path", "cached_result", "code_hash", "source_files"]
+__all__ = ["cache_dir", "cache_path", "cached_result", "code_hash", "source_files", "stored_result"]
 
 #: The package's top-level modules and these subpackages make the source a result depends on.
 SOURCES = ("sim", "model", "setup", "events")
@@ -97,6 +97,42 @@ def source_files() -> list[Path]:
             *(p for sub in SOURCES for pattern in ("*.py", "*.c") for p in sorted((root / sub).glob(pattern)))]
 
 
+def _result_path(kind: str, key: Any, root: str | os.PathLike | None) -> Path | None:
+    """Where :func:`cached_result` keeps the result of ``kind`` and ``key`` for this code (None: no folder)."""
+    text = json.dumps({"kind": kind, "key": key, "code": code_hash()}, sort_keys=True, default=repr)
+    try:
+        base = Path(root) if root is not None else cache_dir() / "results"
+    except OSError:
+        return None
+    return base / kind / f"{hashlib.sha256(text.encode()).hexdigest()}.json"
+
+
+def stored_result(kind: str, key: Any, root: str | os.PathLike | None = None) -> Any:
+    """The result :func:`cached_result` stored for ``kind``, ``key`` and this code, or None; nothing
+    is computed.
+
+    Parameters
+    ----------
+    kind : str
+        The folder of results of one kind.
+    key : object
+        What the result depends on.
+    root : path, optional
+        The cache's folder (default: ``cache_dir() / "results"``).
+
+    Returns
+    -------
+    object or None
+    """
+    if os.environ.get("EBVS_CERT_NO_RESULT_CACHE") == "1":
+        return None
+    path = _result_path(kind, key, root)
+    try:
+        return None if path is None else json.loads(path.read_text())["result"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
 def cached_result(kind: str, key: Any, compute: Callable[[], Any], root: str | os.PathLike | None = None,
                   valid: Callable[[Any], bool] | None = None) -> Any:
     """``compute()``, or its stored result for the same ``kind``, ``key`` and code.
@@ -123,12 +159,9 @@ def cached_result(kind: str, key: Any, compute: Callable[[], Any], root: str | o
     """
     if os.environ.get("EBVS_CERT_NO_RESULT_CACHE") == "1":
         return compute()
-    text = json.dumps({"kind": kind, "key": key, "code": code_hash()}, sort_keys=True, default=repr)
-    try:
-        base = Path(root) if root is not None else cache_dir() / "results"
-    except OSError:  # no cache folder to be had (a read-only home, a file in the way): no cache
+    path = _result_path(kind, key, root)
+    if path is None:  # no cache folder to be had (a read-only home, a file in the way): no cache
         return compute()
-    path = base / kind / f"{hashlib.sha256(text.encode()).hexdigest()}.json"
     try:
         stored = json.loads(path.read_text())["result"]
         if valid is None or valid(stored):

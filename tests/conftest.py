@@ -8,6 +8,10 @@ from pathlib import Path
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+# certify reads back a proof of every phase that `--phases all` stored in the user's cache: the
+# suite's plain runs must not depend on what the machine ran before
+os.environ["EBVS_CERT_NO_STORED_PROOFS"] = "1"
+
 import sys  # noqa: E402
 
 # Bytecode is cached for the suite even where PYTHONDONTWRITEBYTECODE is set (it is on this

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from ebvs_cert.cache import cached_result
+from ebvs_cert.cache import cached_result, stored_result
 from ebvs_cert.setup import paper_setup
 from ebvs_cert.sim import study
 from ebvs_cert.sim.dvs import DvsParams
@@ -108,6 +108,14 @@ def test_a_stored_result_of_the_wrong_shape_is_recomputed(cache):
         p.write_text('{"result": {"src": "x"}}')
     assert cached_result("shape", {"a": 1}, f, valid=is_pair) == [1.0, 2.0] and len(n) == 2
     assert cached_result("shape", {"a": 1}, f, valid=is_pair) == [1.0, 2.0] and len(n) == 2  # stored again
+
+
+def test_a_stored_result_is_read_without_computing(cache, monkeypatch):
+    assert stored_result("kind", {"a": 1}) is None  # nothing stored: nothing computed either
+    cached_result("kind", {"a": 1}, lambda: {"x": 2.5})
+    assert stored_result("kind", {"a": 1}) == {"x": 2.5} and stored_result("kind", {"a": 2}) is None
+    monkeypatch.setenv("EBVS_CERT_NO_RESULT_CACHE", "1")
+    assert stored_result("kind", {"a": 1}) is None
 
 
 def test_code_hash_reads_the_simulators_c_kernels():

@@ -45,7 +45,7 @@ from .between import between_instants
 from .discrete import DiscreteCertificate, max_discrete_rate
 from .hybrid import PlantLoop
 from .peak_sums import peak_sums
-from .phase_cover import cover_claim
+from .phase_cover import proved_cover, stored_cover
 from .phase_scan import (
     PHASE_QUANTUM,
     RUNNING_PHASE,
@@ -433,13 +433,14 @@ def certify_sampled_loop(setup: Setup, phases: int | str = DEFAULT_PHASES, media
                   "every phase a runtime can run whose windows and reference are on the camera's microsecond time "
                   "base; among them phase 0, the one the simulator and the runtime run; between them the rate is "
                   "not proved (a runtime whose reference clock is finer than, or not tied to, the events' time "
-                  "stamps runs such a phase)")
+                  "stamps runs such a phase; --phases all proves those too)")
     else:
         covers = (f"the {len(cases)} phases of the window grid computed in [0, {dt * 1e3:g} ms) "
                   f"({len(grid)} equally spaced{extra}); "
                   "among them phase 0, the one the simulator and the runtime run; between grid phases the rate is "
                   "not proved (a runtime whose reference clock is not its window grid's runs such a phase; "
-                  "phases='us', --phases us in the CLI, certifies every whole-microsecond phase)")
+                  "phases='us', --phases us in the CLI, certifies every whole-microsecond phase; phases='all', "
+                  "--phases all, proves every phase, once in a few minutes, stored for the runs after it)")
     if notes:
         covers += "; the linearisation is not valid where the notes say (ties, stiction, high-gain switch)"
     if all_ok:
@@ -457,16 +458,23 @@ def certify_sampled_loop(setup: Setup, phases: int | str = DEFAULT_PHASES, media
                   f"the linearised loop alone would be: {status}")
     elif notes:
         status += f"; {len(set(notes))} note(s) on what the model does not cover"
-    cover = None
-    if phases == "all" and all_ok and not notes:  # every phase between the grid's, proved by cells
+    got = None  # the proof of every phase between the grid's: computed (phases="all") or stored by one
+    if all_ok and not notes:
         t2 = time.perf_counter()
-        cov, all_ok, cover_rate, covers, said = cover_claim(loop, exact, executor, progress)
-        cover = {**cov.summary(), "claimed_rate": cover_rate}
-        assert cert_rate is not None and kappa is not None  # all_ok held
-        cert_rate, kappa = (min(cert_rate, cover_rate), max(kappa, cov.kappa)) if all_ok else (None, None)
-        status = (f"certified: {said} ({cert_rate / exact:.4f} of the worst exact rate {exact:.6g}/s, at phase "
-                  f"{worst_phase * 1e3:.3f} ms)" if all_ok else f"not certified: {said}")
+        got = proved_cover(loop, exact, executor, progress) if phases == "all" else stored_cover(loop)
+        if got is not None and phases != "all":
+            got = {**got, "covers": got["covers"] + " (the proof of --phases all, stored for this setup and code)"}
         sec["cover"] = time.perf_counter() - t2
+    cover = None
+    if got is not None:
+        all_ok = bool(got["ok"])
+        cover = {**got["summary"], "claimed_rate": got["rate"]}
+        covers = got["covers"]
+        assert cert_rate is not None and kappa is not None  # the grid's phases were all certified
+        cert_rate, kappa = (min(cert_rate, got["rate"]), max(kappa, got["summary"]["kappa"])) if all_ok else (None, None)
+        status = (f"certified: {got['status']} ({cert_rate / exact:.4f} of the worst exact rate {exact:.6g}/s, at "
+                  f"phase {worst_phase * 1e3:.3f} ms)" if all_ok and cert_rate is not None else
+                  f"not certified: {got['status']}")
     sec["total"] = time.perf_counter() - t0
     return LoopCertificate("sampled", exact, all_ok and not notes, cert_rate if not notes else None, kappa,
                            status, covers, tuple(cases), iss_out, tuple(dict.fromkeys(notes)), sec,

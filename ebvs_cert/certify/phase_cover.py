@@ -14,23 +14,39 @@ Blocks of consecutive cells run where ``executor`` says (:func:`~ebvs_cert.execu
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import math
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
 from typing import Any
 
+from ..cache import cached_result, stored_result
 from ..exceptions import CertificationError, ConfigError
 from ..executor import ExecutorSpec, map_tasks, parse_executor_spec
 from ..setup import Plant, Setup
 from .phase_cells import CellProof, prove_cells
 from .sampled import SampledLoop
 
-__all__ = ["PhaseCover", "cover_phases", "BATCH", "MIN_WIDTH"]
+__all__ = ["PhaseCover", "cover_phases", "cover_claim", "proved_cover", "stored_cover", "BATCH", "MIN_WIDTH"]
 
 #: Cells proved together (one Green's function, one pass of the models over all their windows).
 BATCH = 24
 #: Cells are halved down to this width [s].
 MIN_WIDTH = 1e-9
+#: A cell where a window may start at zero velocity is halved on down to this width [s]: the
+#: phase where a window's instant meets the velocity reversal is a point, isolated this closely.
+POINT_WIDTH = 1e-12
+#: The cover's anchors: every COVER_STEP of [0, dt) (cells that wide, halved where needed) [s].
+COVER_STEP = 2e-6
+#: A cell proved below this fraction of the worst exact rate is halved (the claim kept tight).
+TARGET_FRACTION = 0.999
+#: The reason of an unproved cell the certificate may leave out: the orbit starts a window at
+#: zero velocity at a phase inside it (the linearisation is not defined at that phase).
+EXCLUDABLE = "zero velocity"
 #: Grid cells per block when blocks are shared out among workers.
 BLOCK_CELLS = 250
 
@@ -118,7 +134,8 @@ def _run(loop: SampledLoop, edges: Sequence[float], target: float, min_width: fl
         for orb, c in zip(orbs, proofs):
             if not c.proved and ("does not map into itself" in c.status or "too far from the Green" in c.status):
                 c = prove_cells(loop, [orb], [c.hi - c.lo])[0]  # its own Green's function
-            if (c.proved and c.rate >= target) or (c.hi - c.lo) / 2 < min_width:
+            least = min(min_width, POINT_WIDTH) if (not c.proved and EXCLUDABLE in c.status) else min_width
+            if (c.proved and c.rate >= target) or (c.hi - c.lo) / 2 < least:
                 done.append(c)
             else:
                 mid = c.lo + (c.hi - c.lo) / 2
@@ -185,13 +202,6 @@ def cover_phases(loop: SampledLoop, grid: Sequence[float], end: float, target: f
     return PhaseCover(tuple(cells), edges[0], edges[-1])
 
 
-#: The cover's anchors: every COVER_STEP of [0, dt) (cells that wide, halved where needed) [s].
-COVER_STEP = 2e-6
-#: A cell proved below this fraction of the worst exact rate is halved (the claim kept tight).
-TARGET_FRACTION = 0.999
-#: The reason of an unproved cell the certificate may leave out: the orbit starts a window at
-#: zero velocity at a phase inside it (the linearisation is not defined at that phase).
-EXCLUDABLE = "zero velocity"
 
 
 def cover_claim(loop: SampledLoop, exact: float, executor: ExecutorSpec = None,
@@ -220,7 +230,7 @@ def cover_claim(loop: SampledLoop, exact: float, executor: ExecutorSpec = None,
     cover : PhaseCover
     ok : bool
         Whether every phase is in a cell proved at the claimed rate but cells of at most twice
-        ``MIN_WIDTH`` where a window's instant meets the velocity reversal.
+        ``POINT_WIDTH`` where a window's instant meets the velocity reversal.
     rate : float
         The rate claimed for every phase covered [1/s] (nan if none).
     covers : str
@@ -239,7 +249,7 @@ def cover_claim(loop: SampledLoop, exact: float, executor: ExecutorSpec = None,
     strong = [c for c in cov.proved if id(c) not in weak_ids]
     left = sorted(list(cov.unproved) + weak, key=lambda c: c.lo)
     rate = min((c.rate for c in strong), default=math.nan)
-    ok = bool(strong) and all(EXCLUDABLE in c.status and c.hi - c.lo <= 2 * MIN_WIDTH for c in left)
+    ok = bool(strong) and all(EXCLUDABLE in c.status and c.hi - c.lo <= 2 * POINT_WIDTH for c in left)
     span = f"[0, {dt * 1e3:g} ms)"
     width = float(sum(c.hi - c.lo for c in left))
     where = f"every phase of the window grid in {span}"
@@ -282,3 +292,70 @@ def _places(cells: Sequence[CellProof]) -> list[tuple[float, float]]:
         else:
             runs.append([c.lo, c.hi])
     return [(a, b) for a, b in runs]
+
+
+@lru_cache(maxsize=1)
+def _certify_sources() -> str:
+    """SHA-256 of this package's certify sources (the proof's code; the result cache's own code
+    hash reads the simulator's and the model's)."""
+    h = hashlib.sha256()
+    here = Path(__file__).resolve().parent
+    for path in sorted([*here.glob("*.py"), *here.glob("*.c")]):
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def _cover_key(loop: SampledLoop) -> dict[str, Any]:
+    return {"setup": loop.setup.to_dict(), "median": loop.median, "sharp_law": loop.sharp_law,
+            "law_plant": None if loop.law_plant is None else dataclasses.asdict(loop.law_plant),
+            "certify": _certify_sources(), "cells": [COVER_STEP, TARGET_FRACTION, MIN_WIDTH, BATCH]}
+
+
+def proved_cover(loop: SampledLoop, exact: float, executor: ExecutorSpec = None,
+                 progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """:func:`cover_claim` as plain data, stored in the result cache (keyed by the setup, the loop's
+    options and the code) and read back by later runs, :func:`stored_cover` among them.
+
+    Parameters
+    ----------
+    loop : SampledLoop
+        The loop.
+    exact : float
+        The worst exact rate over the phases computed.
+    executor : str, Executor or Runner, optional
+        Where blocks of cells run.
+    progress : callable, optional
+        Called with a short text now and then.
+
+    Returns
+    -------
+    dict
+        ``summary`` (:meth:`PhaseCover.summary`), ``ok``, ``rate``, ``covers`` and ``status``.
+    """
+    def compute() -> dict[str, Any]:
+        cov, ok, rate, covers, status = cover_claim(loop, exact, executor, progress)
+        return {"summary": cov.summary(), "ok": ok, "rate": rate, "covers": covers, "status": status}
+
+    return cached_result("phase_cover", _cover_key(loop), compute,
+                         valid=lambda r: isinstance(r, dict) and {"summary", "ok", "rate", "covers"} <= set(r))
+
+
+def stored_cover(loop: SampledLoop) -> dict[str, Any] | None:
+    """The proof of every phase :func:`proved_cover` stored for this loop and this code, or None.
+
+    Parameters
+    ----------
+    loop : SampledLoop
+        The loop.
+
+    Returns
+    -------
+    dict or None
+        As :func:`proved_cover` returns it; nothing is computed. None too where the environment
+        sets ``EBVS_CERT_NO_STORED_PROOFS=1``.
+    """
+    if os.environ.get("EBVS_CERT_NO_STORED_PROOFS") == "1":  # the grid's claim alone, as before any proof
+        return None
+    got = stored_result("phase_cover", _cover_key(loop))
+    return got if isinstance(got, dict) and {"summary", "ok", "rate", "covers"} <= set(got) else None

@@ -116,11 +116,12 @@ def test_the_cover_isolates_the_reversal_and_proves_the_rest(loop, monkeypatch):
     monkeypatch.setattr(phase_cover, "BATCH", 4)
     grid = [0.002469, 0.00247, 0.002471]
     cov = cover_phases(loop, grid, 0.002472, min_width=4e-9)
-    assert not cov.complete and len(cov.unproved) == 1
-    bad = cov.unproved[0]
-    # halved while a half is at least min_width wide: the last cell is under twice that
-    assert bad.hi - bad.lo < 8e-9 and 0.00247 < bad.lo < 0.002471 and "zero velocity" in bad.status
-    assert cov.unproved_width < 8e-9 and isinstance(bad.lo, float)
+    # halved while a half is at least min_width wide, and at zero velocity on down to POINT_WIDTH:
+    # the phase where the window's instant meets the reversal, isolated to a few ps (one run of cells)
+    left = cov.unproved
+    assert not cov.complete and left and len(phase_cover._places(left)) == 1
+    assert all(c.hi - c.lo < 2 * phase_cover.POINT_WIDTH and "zero velocity" in c.status for c in left)
+    assert 0.00247 < left[0].lo < 0.002471 and isinstance(left[0].lo, float) and cov.unproved_width < 1e-11
     # the proved cells tile the rest of [grid[0], end] without gaps or overlaps
     cells = cov.cells
     assert cells[0].lo == grid[0] and cells[-1].hi == 0.002472
@@ -149,11 +150,15 @@ def test_the_claim_leaves_out_only_what_it_says(loop, monkeypatch):
             return phase_cover.PhaseCover(tuple(cells), 0.0, end)
         return cover
 
-    good = [_cell(0.0, 0.002, 0.1005), _cell(0.002, 0.002 + 1e-9, math.nan, "a window of the cell may start at "
-                                            "zero velocity or stick"), _cell(0.002 + 1e-9, 0.005, 0.1009)]
+    zero = "a window of the cell may start at zero velocity or stick"
+    good = [_cell(0.0, 0.002, 0.1005), _cell(0.002, 0.002 + 1e-12, math.nan, zero), _cell(0.002 + 1e-12, 0.005, 0.1009)]
     monkeypatch.setattr(phase_cover, "cover_phases", fake(good))
     cov, ok, rate, covers, status = phase_cover.cover_claim(loop, 0.1006)
-    assert ok and rate == 0.1005 and "but 1 cell(s) of 1 ns" in status and "zero velocity" in covers
+    assert ok and rate == 0.1005 and "but 1 cell(s) of 0.001 ns" in status and "zero velocity" in covers
+    # a zero-velocity cell wider than the point it isolates: not certified
+    wide = [_cell(0.0, 0.002, 0.1005), _cell(0.002, 0.002 + 1e-9, math.nan, zero), _cell(0.002 + 1e-9, 0.005, 0.1009)]
+    monkeypatch.setattr(phase_cover, "cover_phases", fake(wide))
+    assert not phase_cover.cover_claim(loop, 0.1006)[1]
     # a cell proved only below the target at the least width: left out of the claim, not certified
     weak = [_cell(0.0, 0.002, 0.1005), _cell(0.002, 0.002 + 1e-9, 0.09), _cell(0.002 + 1e-9, 0.005, 0.1009)]
     monkeypatch.setattr(phase_cover, "cover_phases", fake(weak))
@@ -171,8 +176,10 @@ def test_the_claim_leaves_out_only_what_it_says(loop, monkeypatch):
     assert ok and rate == 0.1004 and status == "rate 0.1004/s proved for every phase of the window grid in [0, 5 ms)"
 
 
-def test_phases_all_carries_the_cover_into_the_certificate(paper, monkeypatch):
+def test_phases_all_carries_the_cover_into_the_certificate(paper, monkeypatch, tmp_path):
     from ebvs_cert.certify import loop_models
+
+    monkeypatch.setenv("EBVS_CERT_CACHE", str(tmp_path))
 
     seen = {}
 
@@ -181,9 +188,39 @@ def test_phases_all_carries_the_cover_into_the_certificate(paper, monkeypatch):
         cov = phase_cover.PhaseCover((_cell(0.0, 0.005, 0.1001),), 0.0, 0.005)
         return cov, True, 0.1001, "every phase of the window grid in [0, 5 ms): 1 cells", "rate 0.1001/s proved"
 
-    monkeypatch.setattr(loop_models, "cover_claim", claim)
+    monkeypatch.setattr(phase_cover, "cover_claim", claim)
     monkeypatch.setattr(loop_models, "phase_grid", lambda dt, phases: [0.0, 0.00414])  # two grid phases only
     c = loop_models.certify_sampled_loop(paper, phases="all", iss=False, refine=False)
     assert c.certified and c.certified_rate == 0.1001 and seen["exact"] == c.floquet_rate
     assert c.phase_cover["claimed_rate"] == 0.1001 and c.to_dict()["phase_cover"]["cells"] == 1
     assert c.status.startswith("certified: rate 0.1001/s proved") and "every phase" in c.covers
+
+
+def test_a_stored_proof_of_every_phase_is_read_back(paper, monkeypatch, tmp_path):
+    # --phases all stores its proof; a later certify of the same setup and code reads it back
+    from ebvs_cert.certify import loop_models
+
+    monkeypatch.setenv("EBVS_CERT_CACHE", str(tmp_path))
+    monkeypatch.delenv("EBVS_CERT_NO_RESULT_CACHE", raising=False)
+    monkeypatch.delenv("EBVS_CERT_NO_STORED_PROOFS", raising=False)
+    calls = []
+
+    def claim(lp, exact, executor=None, progress=None):
+        calls.append(exact)
+        cov = phase_cover.PhaseCover((_cell(0.0, 0.005, 0.1001),), 0.0, 0.005)
+        return cov, True, 0.1001, "every phase of the window grid in [0, 5 ms): 1 cells", "rate 0.1001/s proved"
+
+    monkeypatch.setattr(phase_cover, "cover_claim", claim)
+    monkeypatch.setattr(loop_models, "phase_grid", lambda dt, phases: [0.0, 0.00414])
+    loop = SampledLoop(paper)
+    assert phase_cover.stored_cover(loop) is None
+    first = loop_models.certify_sampled_loop(paper, phases="all", iss=False, refine=False)
+    again = loop_models.certify_sampled_loop(paper, phases="all", iss=False, refine=False)
+    assert len(calls) == 1 and first.certified_rate == again.certified_rate == 0.1001  # the second read it back
+    plain = loop_models.certify_sampled_loop(paper, phases=2, iss=False, refine=False)
+    assert plain.certified and plain.certified_rate == 0.1001 and plain.phase_cover["claimed_rate"] == 0.1001
+    assert "stored for this setup and code" in plain.covers
+    other = loop_models.certify_sampled_loop(paper.replace(control={"K": 1.4}), phases=2, iss=False, refine=False)
+    assert other.phase_cover is None and "--phases all" in other.covers  # another setup: nothing stored
+    monkeypatch.setenv("EBVS_CERT_NO_STORED_PROOFS", "1")
+    assert loop_models.certify_sampled_loop(paper, phases=2, iss=False, refine=False).phase_cover is None
