@@ -316,8 +316,8 @@ def _tube(cs: StepConstants, z, phases, h, y, y2, D, e, pre: Preconditioner, tod
                 todo[i] = False
             elif not fin[q]:
                 todo[i] = False
-                fail(np.arange(P) == i, "the Jacobian is not bounded on the tube (a window may start at zero "
-                     "velocity, stick, or its branch is undecided)", e.max(axis=(1, 2)))
+                fail(np.arange(P) == i, "a window of the tube may start at zero velocity or stick" if badj[q] else
+                     "the Jacobian is not bounded on the tube", e.max(axis=(1, 2)))
             else:
                 e[i] = 2.0 * img[q]
                 if kinkj[q]:

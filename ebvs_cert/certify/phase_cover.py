@@ -44,9 +44,10 @@ POINT_WIDTH = 1e-12
 COVER_STEP = 2e-6
 #: A cell proved below this fraction of the worst exact rate is halved (the claim kept tight).
 TARGET_FRACTION = 0.999
-#: The reason of an unproved cell the certificate may leave out: the orbit starts a window at
-#: zero velocity at a phase inside it (the linearisation is not defined at that phase).
-EXCLUDABLE = "zero velocity"
+#: The reason of an unproved cell the certificate may leave out: a window may start at zero velocity
+#: (or the car stick) at a phase inside it, where the loop's linearisation is not defined; a window's
+#: instant meeting the orbit's velocity reversal does that.
+EXCLUDABLE = "may start at zero velocity or stick"
 #: Grid cells per block when blocks are shared out among workers.
 BLOCK_CELLS = 250
 
@@ -266,8 +267,9 @@ def cover_claim(loop: SampledLoop, exact: float, executor: ExecutorSpec = None,
                    "is not defined at those)")
     zero = [c for c in left if EXCLUDABLE in c.status]
     if zero:
-        covers += (f"; at {len(zero)} of the cells left out a window's instant meets the orbit's velocity reversal "
-                   "(the orbit starts a window at zero velocity, where the loop's linearisation is not defined)")
+        covers += (f"; at {len(zero)} of the cells left out a window may start at zero velocity or the car stick "
+                   "(where a window's instant meets the orbit's velocity reversal), and the loop's linearisation is "
+                   "not defined there")
     if weak:
         covers += (f"; {len(weak)} cell(s) left out are proved only at lower rates, down to "
                    f"{min(c.rate for c in weak):.6g}/s")
