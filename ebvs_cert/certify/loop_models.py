@@ -186,8 +186,9 @@ class LoopCertificate:
     the transient constant for every t (worst over the phases) and the worst-case |x| at every
     instant (at the phase of the radii)."""
     phase_cover: dict[str, Any] | None = None
-    """Sampled with ``phases="all"``: the cells that prove every phase (:func:`~ebvs_cert.certify.
-    phase_cover.cover_phases`'s summary: counts, the rate, the cells left unproved and why)."""
+    """Sampled with ``phases="all"``, or with the proof of it stored for this setup and code: the
+    cells that prove every phase (:meth:`~ebvs_cert.certify.phase_cover.PhaseCover.summary`: counts,
+    the rates, the cells left unproved and why) and ``claimed_rate``."""
 
     def to_dict(self) -> dict[str, Any]:
         """The certificate as plain data (the CLI's JSON).
