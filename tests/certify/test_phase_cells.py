@@ -113,20 +113,23 @@ def test_a_complex_dominant_pair_is_refused():
 
 
 def test_the_cover_isolates_the_reversal_and_proves_the_rest(loop, monkeypatch):
+    # the window instant meets the reversal at 2.4707523 ms (located independently to 1e-18 s)
     monkeypatch.setattr(phase_cover, "BATCH", 4)
-    grid = [0.002469, 0.00247, 0.002471]
-    cov = cover_phases(loop, grid, 0.002472, min_width=4e-9)
+    grid = [0.00247074, 0.00247075]
+    end = 0.00247076
+    cov = cover_phases(loop, grid, end, min_width=4e-9)
     # halved while a half is at least min_width wide, and at zero velocity on down to POINT_WIDTH:
     # the phase where the window's instant meets the reversal, isolated to a few ps (one run of cells)
     left = cov.unproved
     assert not cov.complete and left and len(phase_cover._places(left)) == 1
     assert all(c.hi - c.lo < 2 * phase_cover.POINT_WIDTH and "zero velocity" in c.status for c in left)
-    assert 0.00247 < left[0].lo < 0.002471 and isinstance(left[0].lo, float) and cov.unproved_width < 1e-11
+    assert left[0].lo < 0.0024707523039 < left[-1].hi and isinstance(left[0].lo, float)
+    assert cov.unproved_width < 1e-11
     # the proved cells tile the rest of [grid[0], end] without gaps or overlaps
     cells = cov.cells
-    assert cells[0].lo == grid[0] and cells[-1].hi == 0.002472
+    assert cells[0].lo == grid[0] and cells[-1].hi == end
     assert all(a.hi == b.lo for a, b in zip(cells, cells[1:]))
-    exact = [loop.analyse(p).rate for p in (0.0024695, 0.0024705, 0.0024715)]
+    exact = [loop.analyse(p).rate for p in (0.002470745, 0.002470752, 0.002470753, 0.002470759)]
     assert cov.rate <= min(exact) and cov.rate > 0.97 * min(exact)
 
 
