@@ -462,9 +462,12 @@ def certify_sampled_loop(setup: Setup, phases: int | str = DEFAULT_PHASES, media
     got = None  # the proof of every phase between the grid's: computed (phases="all") or stored by one
     if all_ok and not notes:
         t2 = time.perf_counter()
-        got = proved_cover(loop, exact, executor, progress) if phases == "all" else stored_cover(loop)
-        if got is not None and phases != "all":
-            got = {**got, "covers": got["covers"] + " (the proof of --phases all, stored for this setup and code)"}
+        if phases == "all":
+            got = proved_cover(loop, exact, executor, progress)
+        else:  # a stored proof only adds to the grid's claim: one that does not cover is not read
+            got = stored_cover(loop)
+            got = {**got, "covers": got["covers"] + " (the proof of --phases all, stored for this setup and "
+                   "code)"} if got is not None and got["ok"] else None
         sec["cover"] = time.perf_counter() - t2
     cover = None
     if got is not None:
@@ -473,9 +476,12 @@ def certify_sampled_loop(setup: Setup, phases: int | str = DEFAULT_PHASES, media
         covers = got["covers"]
         assert cert_rate is not None and kappa is not None  # the grid's phases were all certified
         cert_rate, kappa = (min(cert_rate, got["rate"]), max(kappa, got["summary"]["kappa"])) if all_ok else (None, None)
-        status = (f"certified: {got['status']} ({cert_rate / exact:.4f} of the worst exact rate {exact:.6g}/s, at "
-                  f"phase {worst_phase * 1e3:.3f} ms)" if all_ok and cert_rate is not None else
-                  f"not certified: {got['status']}")
+        # the rate claimed is the grid's and the cells' least: the status says that one
+        said = str(got["status"])
+        tail = said.split(" proved for ", 1)[1] if " proved for " in said else f"every phase ({said})"
+        status = (f"certified: rate {cert_rate:.6g}/s proved for {tail} ({cert_rate / exact:.4f} of the worst exact "
+                  f"rate {exact:.6g}/s, at phase {worst_phase * 1e3:.3f} ms)" if all_ok and cert_rate is not None
+                  else f"not certified: {said}")
     sec["total"] = time.perf_counter() - t0
     return LoopCertificate("sampled", exact, all_ok and not notes, cert_rate if not notes else None, kappa,
                            status, covers, tuple(cases), iss_out, tuple(dict.fromkeys(notes)), sec,

@@ -20,7 +20,6 @@ import math
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -44,10 +43,16 @@ POINT_WIDTH = 1e-12
 COVER_STEP = 2e-6
 #: A cell proved below this fraction of the worst exact rate is halved (the claim kept tight).
 TARGET_FRACTION = 0.999
-#: The reason of an unproved cell the certificate may leave out: a window may start at zero velocity
-#: (or the car stick) at a phase inside it, where the loop's linearisation is not defined; a window's
-#: instant meeting the orbit's velocity reversal does that.
+#: The reason of an unproved cell the certificate may leave out, near a phase where a window's instant
+#: meets the orbit's velocity reversal (there a window starts at zero velocity, and the loop's
+#: linearisation is not defined): a window may start at zero velocity, on the line or in the tube.
 EXCLUDABLE = "may start at zero velocity or stick"
+#: The same on the line itself (the orbit moved to second order over the cell): each run left out
+#: must hold one such cell.
+ON_LINE = "a window of the cell may start at zero velocity"
+#: The widest run of cells left out around such a phase [s], and the most runs.
+RUN_WIDTH = 8 * POINT_WIDTH
+MAX_RUNS = 16
 #: Grid cells per block when blocks are shared out among workers.
 BLOCK_CELLS = 250
 
@@ -250,7 +255,13 @@ def cover_claim(loop: SampledLoop, exact: float, executor: ExecutorSpec = None,
     strong = [c for c in cov.proved if id(c) not in weak_ids]
     left = sorted(list(cov.unproved) + weak, key=lambda c: c.lo)
     rate = min((c.rate for c in strong), default=math.nan)
-    ok = bool(strong) and all(EXCLUDABLE in c.status and c.hi - c.lo <= 2 * POINT_WIDTH for c in left)
+    # what the claim may leave out: runs of adjacent cells, each at most RUN_WIDTH wide, each holding
+    # a cell whose line (the orbit moved to second order) may start a window at zero velocity, every
+    # cell of it failing at zero velocity (on the line or in the tube), at most MAX_RUNS runs
+    runs = _runs(left)
+    ok = (bool(strong) and len(runs) <= MAX_RUNS and all(
+        run[-1].hi - run[0].lo <= RUN_WIDTH and any(ON_LINE in c.status for c in run)
+        and all(EXCLUDABLE in c.status for c in run) for run in runs))
     span = f"[0, {dt * 1e3:g} ms)"
     width = float(sum(c.hi - c.lo for c in left))
     where = f"every phase of the window grid in {span}"
@@ -267,9 +278,11 @@ def cover_claim(loop: SampledLoop, exact: float, executor: ExecutorSpec = None,
                    "is not defined at those)")
     zero = [c for c in left if EXCLUDABLE in c.status]
     if zero:
-        covers += (f"; at {len(zero)} of the cells left out a window may start at zero velocity or the car stick "
-                   "(where a window's instant meets the orbit's velocity reversal), and the loop's linearisation is "
-                   "not defined there")
+        covers += (f"; {len(zero)} of the cells left out fail where a window may start at zero velocity (or the car "
+                   "stick), on the orbit moved over the cell or in its tube"
+                   + (f": {len(runs)} run(s) of at most {RUN_WIDTH * 1e12:g} ps, each around a phase where a window's "
+                      "instant meets the orbit's velocity reversal (there the loop's linearisation is not defined)"
+                      if ok else ""))
     if weak:
         covers += (f"; {len(weak)} cell(s) left out are proved only at lower rates, down to "
                    f"{min(c.rate for c in weak):.6g}/s")
@@ -281,22 +294,26 @@ def cover_claim(loop: SampledLoop, exact: float, executor: ExecutorSpec = None,
             why[key] = why.get(key, 0) + 1
         covers += f"; {len(other)} cell(s) left out are not proved: " + "; ".join(
             f"{k} ({v})" for k, v in sorted(why.items(), key=lambda kv: -kv[1]))
-    status = f"rate {rate:.6g}/s proved for {where}"
+    status = f"rate {rate:.6g}/s proved for {where}" if strong else "no cell of the window grid proved"
     return cov, ok, rate, covers, status
+
+
+def _runs(cells: Sequence[CellProof]) -> list[list[CellProof]]:
+    """The runs of adjacent cells (in phase order)."""
+    runs: list[list[CellProof]] = []
+    for c in sorted(cells, key=lambda c: c.lo):
+        if runs and runs[-1][-1].hi == c.lo:
+            runs[-1].append(c)
+        else:
+            runs.append([c])
+    return runs
 
 
 def _places(cells: Sequence[CellProof]) -> list[tuple[float, float]]:
     """The runs of adjacent cells, as (first phase, last phase)."""
-    runs: list[list[float]] = []
-    for c in cells:
-        if runs and abs(runs[-1][1] - c.lo) <= 1e-15:
-            runs[-1][1] = c.hi
-        else:
-            runs.append([c.lo, c.hi])
-    return [(a, b) for a, b in runs]
+    return [(run[0].lo, run[-1].hi) for run in _runs(cells)]
 
 
-@lru_cache(maxsize=1)
 def _certify_sources() -> str:
     """SHA-256 of this package's certify sources (the proof's code; the result cache's own code
     hash reads the simulator's and the model's)."""
@@ -308,10 +325,15 @@ def _certify_sources() -> str:
     return h.hexdigest()
 
 
+#: The certify sources' hash when this module was loaded (the code that runs, not the files as they
+#: are later): part of a stored proof's key.
+CERTIFY_SOURCES = _certify_sources()
+
+
 def _cover_key(loop: SampledLoop) -> dict[str, Any]:
     return {"setup": loop.setup.to_dict(), "median": loop.median, "sharp_law": loop.sharp_law,
             "law_plant": None if loop.law_plant is None else dataclasses.asdict(loop.law_plant),
-            "certify": _certify_sources(), "cells": [COVER_STEP, TARGET_FRACTION, MIN_WIDTH, BATCH]}
+            "certify": CERTIFY_SOURCES, "cells": [COVER_STEP, TARGET_FRACTION, MIN_WIDTH, BATCH]}
 
 
 def proved_cover(loop: SampledLoop, exact: float, executor: ExecutorSpec = None,
@@ -339,6 +361,8 @@ def proved_cover(loop: SampledLoop, exact: float, executor: ExecutorSpec = None,
         cov, ok, rate, covers, status = cover_claim(loop, exact, executor, progress)
         return {"summary": cov.summary(), "ok": ok, "rate": rate, "covers": covers, "status": status}
 
+    if os.environ.get("EBVS_CERT_NO_STORED_PROOFS") == "1":  # computed afresh, not read back
+        return compute()
     return cached_result("phase_cover", _cover_key(loop), compute,
                          valid=lambda r: isinstance(r, dict) and {"summary", "ok", "rate", "covers"} <= set(r))
 

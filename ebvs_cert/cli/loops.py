@@ -173,7 +173,7 @@ def print_loop_table(out: dict[str, Any]) -> None:
               + (f"; |x| <= {b['position_upper']:.4g} m at every instant" if b.get("position_upper") else ""))
     cov = out.get("phase_cover")
     if cov:
-        print(f"every phase             {cov['proved_cells']} cells proved, rate >= {_g(cov['claimed_rate'])} /s, "
+        print(f"every phase              {cov['proved_cells']} cells proved, rate >= {_g(cov['claimed_rate'])} /s, "
               f"kappa {_g(cov['kappa'])}" + (f"; {len(cov['unproved'])} cell(s) of {cov['unproved_width'] * 1e9:.3g} "
                                              "ns left out" if cov["unproved"] else ""))
     for n in out["notes"][:5]:

@@ -158,10 +158,25 @@ def test_the_claim_leaves_out_only_what_it_says(loop, monkeypatch):
     monkeypatch.setattr(phase_cover, "cover_phases", fake(good))
     cov, ok, rate, covers, status = phase_cover.cover_claim(loop, 0.1006)
     assert ok and rate == 0.1005 and "but 1 cell(s) of 0.001 ns" in status and "zero velocity" in covers
-    # a zero-velocity cell wider than the point it isolates: not certified
+    # a zero-velocity cell wider than the point it isolates, or a run of them: not certified
     wide = [_cell(0.0, 0.002, 0.1005), _cell(0.002, 0.002 + 1e-9, math.nan, zero), _cell(0.002 + 1e-9, 0.005, 0.1009)]
     monkeypatch.setattr(phase_cover, "cover_phases", fake(wide))
     assert not phase_cover.cover_claim(loop, 0.1006)[1]
+    run = [_cell(0.002 + i * 1.9e-12, 0.002 + (i + 1) * 1.9e-12, math.nan, zero) for i in range(50)]
+    many = [_cell(0.0, 0.002, 0.1005), *run, _cell(run[-1].hi, 0.005, 0.1009)]
+    monkeypatch.setattr(phase_cover, "cover_phases", fake(many))
+    assert not phase_cover.cover_claim(loop, 0.1006)[1]
+    # a run of cells that reach zero velocity only in their tubes (no phase on the orbit's line): not certified
+    tube = "a window of the tube may start at zero velocity or stick"
+    tubes = [_cell(0.0, 0.002, 0.1005), _cell(0.002, 0.002 + 1e-12, math.nan, tube), _cell(0.002 + 1e-12, 0.005, 0.1009)]
+    monkeypatch.setattr(phase_cover, "cover_phases", fake(tubes))
+    assert not phase_cover.cover_claim(loop, 0.1006)[1]
+    # the line's cell with a tube's neighbour, 2 ps in all: left out, certified
+    pair = [_cell(0.0, 0.002, 0.1005), _cell(0.002, 0.002 + 1e-12, math.nan, zero),
+            _cell(0.002 + 1e-12, 0.002 + 2e-12, math.nan, tube), _cell(0.002 + 2e-12, 0.005, 0.1009)]
+    monkeypatch.setattr(phase_cover, "cover_phases", fake(pair))
+    cov, ok, rate, covers, status = phase_cover.cover_claim(loop, 0.1006)
+    assert ok and "1 run(s) of at most 8 ps" in covers
     # a cell proved only below the target at the least width: left out of the claim, not certified
     weak = [_cell(0.0, 0.002, 0.1005), _cell(0.002, 0.002 + 1e-9, 0.09), _cell(0.002 + 1e-9, 0.005, 0.1009)]
     monkeypatch.setattr(phase_cover, "cover_phases", fake(weak))
@@ -189,7 +204,8 @@ def test_phases_all_carries_the_cover_into_the_certificate(paper, monkeypatch, t
     def claim(lp, exact, executor=None, progress=None):
         seen["exact"] = exact
         cov = phase_cover.PhaseCover((_cell(0.0, 0.005, 0.1001),), 0.0, 0.005)
-        return cov, True, 0.1001, "every phase of the window grid in [0, 5 ms): 1 cells", "rate 0.1001/s proved"
+        return cov, True, 0.1001, "every phase of the window grid in [0, 5 ms): 1 cells", \
+            "rate 0.1001/s proved for every phase of the window grid in [0, 5 ms)"
 
     monkeypatch.setattr(phase_cover, "cover_claim", claim)
     monkeypatch.setattr(loop_models, "phase_grid", lambda dt, phases: [0.0, 0.00414])  # two grid phases only
@@ -211,7 +227,8 @@ def test_a_stored_proof_of_every_phase_is_read_back(paper, monkeypatch, tmp_path
     def claim(lp, exact, executor=None, progress=None):
         calls.append(exact)
         cov = phase_cover.PhaseCover((_cell(0.0, 0.005, 0.1001),), 0.0, 0.005)
-        return cov, True, 0.1001, "every phase of the window grid in [0, 5 ms): 1 cells", "rate 0.1001/s proved"
+        return cov, True, 0.1001, "every phase of the window grid in [0, 5 ms): 1 cells", \
+            "rate 0.1001/s proved for every phase of the window grid in [0, 5 ms)"
 
     monkeypatch.setattr(phase_cover, "cover_claim", claim)
     monkeypatch.setattr(loop_models, "phase_grid", lambda dt, phases: [0.0, 0.00414])
@@ -223,7 +240,23 @@ def test_a_stored_proof_of_every_phase_is_read_back(paper, monkeypatch, tmp_path
     plain = loop_models.certify_sampled_loop(paper, phases=2, iss=False, refine=False)
     assert plain.certified and plain.certified_rate == 0.1001 and plain.phase_cover["claimed_rate"] == 0.1001
     assert "stored for this setup and code" in plain.covers
+    assert plain.status.startswith(f"certified: rate {plain.certified_rate:.6g}/s proved for every phase")
+    again_calls = len(calls)
+    monkeypatch.setenv("EBVS_CERT_NO_STORED_PROOFS", "1")  # --phases all computes afresh then
+    loop_models.certify_sampled_loop(paper, phases="all", iss=False, refine=False)
+    assert len(calls) == again_calls + 1
+    monkeypatch.delenv("EBVS_CERT_NO_STORED_PROOFS")
     other = loop_models.certify_sampled_loop(paper.replace(control={"K": 1.4}), phases=2, iss=False, refine=False)
     assert other.phase_cover is None and "--phases all" in other.covers  # another setup: nothing stored
     monkeypatch.setenv("EBVS_CERT_NO_STORED_PROOFS", "1")
     assert loop_models.certify_sampled_loop(paper, phases=2, iss=False, refine=False).phase_cover is None
+
+
+def test_a_stored_proof_that_does_not_cover_leaves_the_grids_claim(paper, monkeypatch):
+    from ebvs_cert.certify import loop_models
+
+    monkeypatch.setattr(loop_models, "stored_cover", lambda lp: {"summary": {"kappa": 1.0}, "ok": False,
+                                                                   "rate": 0.05, "covers": "c", "status": "s"})
+    monkeypatch.setattr(loop_models, "phase_grid", lambda dt, phases: [0.0, 0.00414])
+    c = loop_models.certify_sampled_loop(paper, phases=2, iss=False, refine=False)
+    assert c.certified and c.phase_cover is None and c.certified_rate > 0.09
