@@ -53,6 +53,10 @@ ON_LINE = "a window of the cell may start at zero velocity"
 #: The widest run of cells left out around such a phase [s], and the most runs.
 RUN_WIDTH = 8 * POINT_WIDTH
 MAX_RUNS = 16
+#: Halvings allowed per grid cell, on average over a block (the paper's setup needs about 0.25).
+SPLITS_PER_CELL = 4
+#: And at least this many per block (the isolation of a reversal's phase takes about 40).
+MIN_SPLITS = 200
 #: Grid cells per block when blocks are shared out among workers.
 BLOCK_CELLS = 250
 
@@ -123,6 +127,7 @@ def _run(loop: SampledLoop, edges: Sequence[float], target: float, min_width: fl
     queue = [(edges[i], edges[i + 1], None) for i in range(len(edges) - 1)]
     done: list[CellProof] = []
     z0 = None
+    budget = SPLITS_PER_CELL * len(queue) + MIN_SPLITS  # a wide unprovable stretch ends, unproved
     while queue:
         batch, queue = queue[:BATCH], queue[BATCH:]
         orbs, widths = [], []
@@ -141,9 +146,10 @@ def _run(loop: SampledLoop, edges: Sequence[float], target: float, min_width: fl
             if not c.proved and ("does not map into itself" in c.status or "too far from the Green" in c.status):
                 c = prove_cells(loop, [orb], [c.hi - c.lo])[0]  # its own Green's function
             least = min(min_width, POINT_WIDTH) if (not c.proved and EXCLUDABLE in c.status) else min_width
-            if (c.proved and c.rate >= target) or (c.hi - c.lo) / 2 < least:
+            if (c.proved and c.rate >= target) or (c.hi - c.lo) / 2 < least or budget <= 0:
                 done.append(c)
             else:
+                budget -= 1
                 mid = c.lo + (c.hi - c.lo) / 2
                 split += [(c.lo, mid, orb.z[0]), (mid, c.hi, orb.z[0])]
         queue = split + queue

@@ -260,3 +260,18 @@ def test_a_stored_proof_that_does_not_cover_leaves_the_grids_claim(paper, monkey
     monkeypatch.setattr(loop_models, "phase_grid", lambda dt, phases: [0.0, 0.00414])
     c = loop_models.certify_sampled_loop(paper, phases=2, iss=False, refine=False)
     assert c.certified and c.phase_cover is None and c.certified_rate > 0.09
+
+
+def test_the_halving_ends_on_a_wide_unprovable_stretch(loop, monkeypatch):
+    # every cell failing at zero velocity (say, stiction over a range of phases): the halving stops at
+    # its budget, and the claim does not leave out a stretch that wide
+    from ebvs_cert.certify.phase_cells import CellProof
+
+    def never(lp, orbs, widths, pre=None):
+        return [CellProof(o.phase, o.phase + w, False, math.nan, math.nan, math.nan,
+                          "a window of the cell may start at zero velocity or stick") for o, w in zip(orbs, widths)]
+
+    monkeypatch.setattr(phase_cover, "prove_cells", never)
+    cov = cover_phases(loop, [0.001, 0.001002], 0.001004)
+    assert len(cov.cells) <= 2 + 2 * phase_cover.SPLITS_PER_CELL + phase_cover.MIN_SPLITS and not cov.proved
+    assert cov.cells[0].lo == 0.001 and cov.cells[-1].hi == 0.001004
