@@ -11,19 +11,10 @@ Run: python benchmarks/bench_phase_cover.py
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
-import sys
 import time
-from pathlib import Path
 
-
-def _cli() -> list[str]:
-    exe = Path(sys.executable).with_name("ebvs-cert")
-    if exe.exists():
-        return [str(exe)]
-    found = shutil.which("ebvs-cert")
-    return [found] if found else [sys.executable, "-m", "ebvs_cert.cli"]
+from bench_cli import _cli  # the same command the other end-to-end benchmarks run
 
 
 def _run(args: list[str]) -> tuple[float, dict]:

@@ -38,7 +38,7 @@ import numpy as np
 from .intervals import Interval, as_interval
 from .taylor import TM
 
-__all__ = ["Jet", "Dir", "variables", "exp", "log", "tanh", "sin", "cos", "sqr", "value_of", "bounds", "select",
+__all__ = ["Jet", "variables", "exp", "log", "tanh", "sin", "cos", "sqr", "value_of", "bounds", "select",
            "median", "is_interval"]
 
 
@@ -47,9 +47,9 @@ class Jet:
 
     Parameters
     ----------
-    v : float array, Interval or Dir
+    v : float array, Interval or TM
         The value (shape S).
-    d : float array, Interval or Dir
+    d : float array, Interval or TM
         The partials (shape (D,) + S).
     """
 
@@ -105,19 +105,6 @@ class Jet:
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(v={self.v!r}, d={self.d!r})"
-
-
-class Dir(Jet):
-    """A value and its derivative along one direction (``d`` of the value's shape).
-
-    Nested in a :class:`Jet` (a Jet whose value and partials are Dirs) it carries second
-    derivatives: the partials of the directional derivative.
-    """
-
-    __slots__ = ()
-
-    def __getitem__(self, key: Any) -> Any:
-        return Dir(self.v[key], self.d[key])
 
 
 def variables(values: Sequence[Any]) -> list[Jet]:

@@ -179,12 +179,6 @@ def _jacobians(cs: StepConstants, z, phases, h, y, y2, e, n, force=None, info=No
             _by_cell(bad, P), _by_cell(kinks, P))
 
 
-def _jac_range(c0, c1, c2, r, h: np.ndarray) -> Interval:
-    """The range of the Jacobian models over delta in [0, h] (h per cell)."""
-    D = Interval._raw(np.zeros_like(h), np.asarray(h, float))[:, None, None, None]
-    return ((as_interval(c1) * D + as_interval(c2) * D.sqr()) + r) + c0
-
-
 def prove_cells(loop: SampledLoop, orbs: Sequence[SampledOrbit], widths: Sequence[float],
                 pre: Preconditioner | None = None) -> list[CellProof]:
     """Prove the orbit and the rate for every phase of each cell [orb.phase, orb.phase + h].
@@ -304,7 +298,7 @@ def _tube(cs: StepConstants, z, phases, h, y, y2, D, e, pre: Preconditioner, tod
         if not idx.size:
             break
         c0, c1, c2, r, badj, kinkj = _jacobians(cs, z[idx], phases[idx], h[idx], y[idx], y2[idx], e[idx], n)
-        rng = _jac_range(c0, c1, c2, r, h[idx])
+        rng = TM(c0, c1, c2, r, 0.0, h[idx][:, None, None, None]).range()  # over delta in [0, h]
         E = (rng - pre.A[None]).mag
         fin = np.isfinite(E).all(axis=(1, 2, 3)) & ~badj
         img = pre.apply(np.einsum("pkij,pkj->pki", np.where(np.isfinite(E), E, 0.0), e[idx]) * (1 + 2 * n * EPS)

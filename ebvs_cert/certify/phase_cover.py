@@ -370,7 +370,7 @@ def proved_cover(loop: SampledLoop, exact: float, executor: ExecutorSpec = None,
     if os.environ.get("EBVS_CERT_NO_STORED_PROOFS") == "1":  # computed afresh, not read back
         return compute()
     return cached_result("phase_cover", _cover_key(loop), compute,
-                         valid=lambda r: isinstance(r, dict) and {"summary", "ok", "rate", "covers"} <= set(r))
+                         valid=_is_cover)
 
 
 def stored_cover(loop: SampledLoop) -> dict[str, Any] | None:
@@ -390,4 +390,9 @@ def stored_cover(loop: SampledLoop) -> dict[str, Any] | None:
     if os.environ.get("EBVS_CERT_NO_STORED_PROOFS") == "1":  # the grid's claim alone, as before any proof
         return None
     got = stored_result("phase_cover", _cover_key(loop))
-    return got if isinstance(got, dict) and {"summary", "ok", "rate", "covers"} <= set(got) else None
+    return got if _is_cover(got) else None
+
+
+def _is_cover(got: Any) -> bool:
+    """Whether a stored result has the shape :func:`proved_cover` gives."""
+    return isinstance(got, dict) and {"summary", "ok", "rate", "covers", "status"} <= set(got)
